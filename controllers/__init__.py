@@ -1,0 +1,1 @@
+"""The paper's controllers as pure, deterministic blocks (no I/O, no master)."""

@@ -1,0 +1,182 @@
+"""One co-simulation FMU instance through fmpy, with the same calls for FMI 2.0 and FMI 3.0.
+
+Every failed FMI call raises FmuError with the FMI function's name and the message the FMU
+logged for it.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import shutil
+from pathlib import Path
+
+from fmpy import calloc, extract, free, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
+from fmpy.fmi3 import FMU3Slave
+
+_STATUS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
+
+
+class FmuError(RuntimeError):
+    """An FMI call failed; the message names the function and what the FMU logged."""
+
+    def __init__(self, message: str, status: int | None = None):
+        super().__init__(message)
+        self.status = status
+
+
+class Fmu:
+    """An instantiated FMU. Use as a context manager, or call free()."""
+
+    def __init__(self, path: str | Path, instance_name: str = "plant"):
+        self.path = Path(path)
+        self.model_description = read_model_description(str(self.path))
+        self.fmi_version = int(self.model_description.fmiVersion.split(".")[0])
+        self.variables = {v.name: v for v in self.model_description.modelVariables}
+        self.messages: list[str] = []
+        self._unzipdir = extract(str(self.path))
+        kwargs = dict(
+            guid=self.model_description.guid,
+            unzipDirectory=self._unzipdir,
+            modelIdentifier=self.model_description.coSimulation.modelIdentifier,
+            instanceName=instance_name,
+        )
+        try:
+            if self.fmi_version == 2:
+                self.raw = FMU2Slave(**kwargs)
+                self._callbacks = _fmi2_callbacks(self._log)
+                self._call(self.raw.instantiate, callbacks=self._callbacks)
+            else:
+                self.raw = FMU3Slave(**kwargs)
+                self._call(self.raw.instantiate, logMessage=self._log_fmi3)
+        except BaseException:
+            shutil.rmtree(self._unzipdir, ignore_errors=True)
+            raise
+
+    # -- logging -------------------------------------------------------------------------
+
+    def _log(self, environment, instance_name, status, category, message) -> None:
+        self.messages.append(f"[{_STATUS[status] if 0 <= status < 6 else status}] {message.decode()}")
+
+    def _log_fmi3(self, environment, status, category, message) -> None:
+        self._log(environment, None, status, category, message)
+
+    def _call(self, function, *args, **kwargs):
+        before = len(self.messages)
+        try:
+            return function(*args, **kwargs)
+        except FMICallException as error:
+            logged = "; ".join(self.messages[before:]) or "no message logged"
+            raise FmuError(f"{error.function} failed: {logged}", error.status) from None
+        except Exception as error:
+            if before == len(self.messages):
+                raise
+            raise FmuError(f"{error}: {'; '.join(self.messages[before:])}") from None
+
+    # -- life cycle ----------------------------------------------------------------------
+
+    def initialize(self, start_time: float = 0.0, parameters: dict | None = None) -> None:
+        """Enter initialization, set the parameters by name, exit initialization."""
+        if self.fmi_version == 2:
+            self._call(self.raw.setupExperiment, startTime=start_time)
+            self._call(self.raw.enterInitializationMode)
+        else:
+            self._call(self.raw.enterInitializationMode, startTime=start_time)
+        for name, value in (parameters or {}).items():
+            self.set(name, value)
+        self._call(self.raw.exitInitializationMode)
+
+    def do_step(self, current_time: float, step_size: float) -> None:
+        self._call(self.raw.doStep, currentCommunicationPoint=current_time, communicationStepSize=step_size)
+
+    def reset(self) -> None:
+        self._call(self.raw.reset)
+
+    def terminate(self) -> None:
+        self._call(self.raw.terminate)
+
+    def free(self) -> None:
+        if self._unzipdir is not None:
+            try:
+                self.raw.freeInstance()
+            finally:
+                shutil.rmtree(self._unzipdir, ignore_errors=True)
+                self._unzipdir = None
+
+    def __enter__(self) -> Fmu:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.free()
+
+    # -- variables -----------------------------------------------------------------------
+
+    def value_references(self, names) -> list[int]:
+        try:
+            return [self.variables[name].valueReference for name in names]
+        except KeyError as error:
+            raise FmuError(f"{self.path.name} has no variable {error.args[0]!r}") from None
+
+    def _is_real(self, name: str) -> bool:
+        return self.variables[name].type in ("Real", "Float64")
+
+    def set_real(self, vrs: list[int], values) -> None:
+        setter = self.raw.setReal if self.fmi_version == 2 else self.raw.setFloat64
+        self._call(setter, vrs, list(values))
+
+    def get_real(self, vrs: list[int]) -> list[float]:
+        getter = self.raw.getReal if self.fmi_version == 2 else self.raw.getFloat64
+        return self._call(getter, vrs)
+
+    def set(self, name: str, value) -> None:
+        (vr,) = self.value_references([name])
+        if self._is_real(name):
+            self.set_real([vr], [value])
+        else:
+            setter = self.raw.setInteger if self.fmi_version == 2 else self.raw.setInt32
+            self._call(setter, [vr], [value])
+
+    def get(self, name: str):
+        (vr,) = self.value_references([name])
+        if self._is_real(name):
+            return self.get_real([vr])[0]
+        getter = self.raw.getInteger if self.fmi_version == 2 else self.raw.getInt32
+        return self._call(getter, [vr])[0]
+
+    # -- FMU state -----------------------------------------------------------------------
+
+    def get_state(self):
+        return self._call(self.raw.getFMUstate if self.fmi_version == 2 else self.raw.getFMUState)
+
+    def set_state(self, state) -> None:
+        self._call(self.raw.setFMUstate if self.fmi_version == 2 else self.raw.setFMUState, state)
+
+    def free_state(self, state) -> None:
+        self._call(self.raw.freeFMUstate if self.fmi_version == 2 else self.raw.freeFMUState, state)
+
+    def serialize_state(self, state) -> bytes:
+        serialize = self.raw.serializeFMUstate if self.fmi_version == 2 else self.raw.serializeFMUState
+        return bytes(self._call(serialize, state))
+
+    def deserialize_state(self, data: bytes):
+        deserialize = self.raw.deSerializeFMUstate if self.fmi_version == 2 else self.raw.deserializeFMUState
+        return self._call(deserialize, data)
+
+
+def _fmi2_callbacks(log) -> fmi2CallbackFunctions:
+    """FMI 2 callbacks with fmpy's native proxy, which formats the variadic message."""
+    from fmpy.logging import addLoggerProxy
+
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(log)
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    addLoggerProxy(ctypes.byref(callbacks))
+    return callbacks

@@ -1,0 +1,1 @@
+"""The DubinsPlant FMU: C sources, model descriptions and the build step."""

@@ -1,0 +1,141 @@
+"""Build the DubinsPlant FMUs (FMI 2.0 and FMI 3.0 co-simulation) from the C sources.
+
+    python -m fmu_plant.build [--out DIR]
+
+Each FMU holds the binary for this platform, compiled with fmpy's CMake project and FMI
+headers (the same path as ``fmpy compile``), and its complete ``sources/`` so that
+``fmpy compile`` rebuilds it on another platform.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+import sys
+import tempfile
+import zipfile
+from importlib import metadata
+from pathlib import Path
+
+import fmpy
+from fmpy.build import create_cmake_settings
+
+from fmu_plant.model_description import (
+    C_SOURCES,
+    HEADERS,
+    MODEL_IDENTIFIER,
+    MODEL_SOURCES,
+    fmi2_model_description,
+    fmi3_build_description,
+    fmi3_model_description,
+)
+
+DEFAULT_OUT = Path("build") / "fmu"
+FMI_VERSIONS = (2, 3)
+# Zip entries get a fixed date so that the same binary gives the same FMU bytes.
+ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+
+
+class BuildError(RuntimeError):
+    """The FMU could not be built; the message says which step failed and why."""
+
+
+def project_version() -> str:
+    try:
+        return metadata.version("dubins-cosim")
+    except metadata.PackageNotFoundError:
+        return "0+unknown"
+
+
+def fmu_path(fmi_version: int, out_dir: Path = DEFAULT_OUT) -> Path:
+    return Path(out_dir) / f"{MODEL_IDENTIFIER}_fmi{fmi_version}.fmu"
+
+
+def _layer_source(fmi_version: int) -> str:
+    return f"fmi{fmi_version}.c"
+
+
+def _write_unzipped(fmi_version: int, unzipdir: Path) -> None:
+    """modelDescription.xml and sources/ of one FMU, before compilation."""
+    version = project_version()
+    sources = unzipdir / "sources"
+    sources.mkdir(parents=True)
+    for name in (*MODEL_SOURCES, *HEADERS, _layer_source(fmi_version)):
+        shutil.copyfile(C_SOURCES / name, sources / name)
+    if fmi_version == 2:
+        description = fmi2_model_description(version)
+    else:
+        description = fmi3_model_description(version)
+        (sources / "buildDescription.xml").write_bytes(fmi3_build_description())
+    (unzipdir / "modelDescription.xml").write_bytes(description)
+
+
+def _run(command: list[str], what: str) -> None:
+    result = subprocess.run(command, capture_output=True, text=True)
+    if result.returncode != 0:
+        tail = "\n".join((result.stdout + result.stderr).strip().splitlines()[-30:])
+        raise BuildError(f"{what} failed ({' '.join(command)}):\n{tail}")
+
+
+def _compile(unzipdir: Path, build_dir: Path) -> None:
+    """Compile binaries/<platform>/ with fmpy's CMake project, as `fmpy compile` does."""
+    cmake = shutil.which("cmake")
+    if cmake is None:
+        raise BuildError("cmake not found on PATH (pip install cmake, or install it with your package manager)")
+    options = {}
+    if sys.platform.startswith("linux"):
+        # fmpy's CMake project does not link the math library; an importer that has not
+        # loaded libm itself would otherwise fail to load the FMU.
+        options["CMAKE_SHARED_LINKER_FLAGS:STRING"] = "-lm"
+    create_cmake_settings(unzipdir, build_dir, configuration="Release", all_warnings=True, cmake_options=options)
+    source_dir = Path(fmpy.__file__).parent / "c-code"
+    _run([cmake, "-S", source_dir.as_posix(), "-B", build_dir.as_posix()], "CMake configure")
+    _run([cmake, "--build", build_dir.as_posix(), "--target", "install", "--config", "Release"], "CMake build")
+
+
+def _zip(unzipdir: Path, fmu: Path) -> None:
+    fmu.parent.mkdir(parents=True, exist_ok=True)
+    partial = fmu.with_suffix(".fmu.part")
+    with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as archive:
+        for path in sorted(p for p in unzipdir.rglob("*") if p.is_file()):
+            info = zipfile.ZipInfo(path.relative_to(unzipdir).as_posix(), date_time=ZIP_DATE)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            archive.writestr(info, path.read_bytes())
+    partial.replace(fmu)
+
+
+def build_fmu(fmi_version: int, out_dir: Path = DEFAULT_OUT) -> Path:
+    """Build one FMU into out_dir and return its path."""
+    if fmi_version not in FMI_VERSIONS:
+        raise BuildError(f"FMI version {fmi_version} is not one of {FMI_VERSIONS}")
+    fmu = fmu_path(fmi_version, out_dir)
+    with tempfile.TemporaryDirectory(prefix="dubins-fmu-") as temp:
+        unzipdir, build_dir = Path(temp) / "fmu", Path(temp) / "cmake"
+        build_dir.mkdir()
+        _write_unzipped(fmi_version, unzipdir)
+        _compile(unzipdir, build_dir)
+        _zip(unzipdir, fmu)
+    return fmu
+
+
+def build_fmus(out_dir: Path = DEFAULT_OUT) -> dict[int, Path]:
+    return {version: build_fmu(version, out_dir) for version in FMI_VERSIONS}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m fmu_plant.build", description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"output folder (default: {DEFAULT_OUT})")
+    args = parser.parse_args(argv)
+    try:
+        for path in build_fmus(args.out).values():
+            print(path)
+    except (BuildError, OSError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
