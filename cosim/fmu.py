@@ -150,6 +150,10 @@ class Fmu:
         getter = self.raw.getInteger if self.fmi_version == 2 else self.raw.getInt32
         return self._call(getter, [vr])[0]
 
+    def step_io(self, input_names, output_names) -> StepIO:
+        """Fast, preallocated read/set/step calls for a master's loop."""
+        return StepIO(self, list(input_names), list(output_names))
+
     # -- FMU state -----------------------------------------------------------------------
 
     def get_state(self):
@@ -168,6 +172,63 @@ class Fmu:
     def deserialize_state(self, data: bytes):
         deserialize = self.raw.deSerializeFMUstate if self.fmi_version == 2 else self.raw.deserializeFMUState
         return self._call(deserialize, data)
+
+
+class StepIO:
+    """Preallocated direct calls for the hot loop of a master: read the outputs, then set the
+    inputs and step. Checks every status like the rest of Fmu."""
+
+    def __init__(self, fmu: Fmu, input_names, output_names):
+        self.fmu = fmu
+        prefix = f"fmi{fmu.fmi_version}"
+        real = "Real" if fmu.fmi_version == 2 else "Float64"
+        dll = fmu.raw.dll
+        vr, double = ctypes.c_uint32, ctypes.c_double
+        self._component = ctypes.c_void_p(fmu.raw.component)
+        self._n_in, self._n_out = len(input_names), len(output_names)
+        self._in_vr = (vr * self._n_in)(*fmu.value_references(input_names))
+        self._out_vr = (vr * self._n_out)(*fmu.value_references(output_names))
+        self._in = (double * self._n_in)()
+        self._out = (double * self._n_out)()
+        array_args = [ctypes.c_void_p, ctypes.POINTER(vr), ctypes.c_size_t, ctypes.POINTER(double)]
+        if fmu.fmi_version == 3:
+            array_args.append(ctypes.c_size_t)  # nValues
+        self._get, self._set, self._step = (dll[f"{prefix}Get{real}"], dll[f"{prefix}Set{real}"], dll[f"{prefix}DoStep"])
+        for function in (self._get, self._set, self._step):
+            function.restype = ctypes.c_int
+        self._get.argtypes = self._set.argtypes = array_args
+        # the arguments of each call, built once
+        self._get_args = (self._component, self._out_vr, self._n_out, self._out)
+        self._set_args = (self._component, self._in_vr, self._n_in, self._in)
+        if fmu.fmi_version == 2:
+            self._step.argtypes = [ctypes.c_void_p, double, double, ctypes.c_int]
+            self._step_tail = (1,)
+        else:
+            self._step.argtypes = [ctypes.c_void_p, double, double, ctypes.c_bool] + [ctypes.c_void_p] * 4
+            self._flags = [ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_double()]
+            self._step_tail = (True, *map(ctypes.byref, self._flags))
+            self._get_args += (self._n_out,)  # nValues
+            self._set_args += (self._n_in,)
+
+    def _failed(self, status: int, function: str) -> FmuError:
+        logged = "; ".join(self.fmu.messages[-1:]) or "no message logged"
+        return FmuError(f"fmi{self.fmu.fmi_version}{function} failed: {logged}", status)
+
+    def read(self) -> list[float]:
+        status = self._get(*self._get_args)
+        if status > 1:
+            raise self._failed(status, "Get")
+        return self._out[:]
+
+    def advance(self, values, t: float, h: float) -> None:
+        """Set the inputs to `values` (in the order given to step_io) and step from t by h."""
+        self._in[:] = values
+        status = self._set(*self._set_args)
+        if status > 1:
+            raise self._failed(status, "Set")
+        status = self._step(self._component, t, h, *self._step_tail)
+        if status > 1:
+            raise self._failed(status, "DoStep")
 
 
 def _fmi2_callbacks(log) -> fmi2CallbackFunctions:

@@ -10,6 +10,10 @@ headers (the same path as ``fmpy compile``), and its complete ``sources/`` so th
 from __future__ import annotations
 
 import argparse
+import hashlib
+import json
+import os
+import re
 import shutil
 import subprocess
 import sys
@@ -94,9 +98,22 @@ def _compile(unzipdir: Path, build_dir: Path) -> None:
     _run([cmake, "--build", build_dir.as_posix(), "--target", "install", "--config", "Release"], "CMake build")
 
 
+def _record_compiler(build_dir: Path, unzipdir: Path) -> None:
+    """documentation/build.json: the compiler CMake chose, for the logs' `versions` record."""
+    info = {"compiler": "unknown", "cmake": "unknown"}
+    for found in build_dir.glob("CMakeFiles/*/CMakeCCompiler.cmake"):
+        text = found.read_text()
+        identity = re.search(r'set\(CMAKE_C_COMPILER_ID "([^"]*)"\)', text)
+        version = re.search(r'set\(CMAKE_C_COMPILER_VERSION "([^"]*)"\)', text)
+        info["compiler"] = " ".join(m.group(1) for m in (identity, version) if m)
+        info["cmake"] = found.parent.name
+    (unzipdir / "documentation").mkdir(exist_ok=True)
+    (unzipdir / "documentation" / "build.json").write_text(json.dumps(info, indent=2) + "\n")
+
+
 def _zip(unzipdir: Path, fmu: Path) -> None:
     fmu.parent.mkdir(parents=True, exist_ok=True)
-    partial = fmu.with_suffix(".fmu.part")
+    partial = fmu.with_name(f".{fmu.name}.{os.getpid()}.part")
     with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as archive:
         for path in sorted(p for p in unzipdir.rglob("*") if p.is_file()):
             info = zipfile.ZipInfo(path.relative_to(unzipdir).as_posix(), date_time=ZIP_DATE)
@@ -116,12 +133,40 @@ def build_fmu(fmi_version: int, out_dir: Path = DEFAULT_OUT) -> Path:
         build_dir.mkdir()
         _write_unzipped(fmi_version, unzipdir)
         _compile(unzipdir, build_dir)
+        _record_compiler(build_dir, unzipdir)
         _zip(unzipdir, fmu)
     return fmu
 
 
 def build_fmus(out_dir: Path = DEFAULT_OUT) -> dict[int, Path]:
     return {version: build_fmu(version, out_dir) for version in FMI_VERSIONS}
+
+
+def cache_root() -> Path:
+    """$DUBINS_COSIM_CACHE, else $XDG_CACHE_HOME/dubins-cosim, else ~/.cache/dubins-cosim."""
+    if os.environ.get("DUBINS_COSIM_CACHE"):
+        return Path(os.environ["DUBINS_COSIM_CACHE"])
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "dubins-cosim"
+
+
+def source_key() -> str:
+    """A digest of everything the FMUs are built from: sources, layers and the project version."""
+    digest = hashlib.sha256(project_version().encode())
+    for path in sorted(C_SOURCES.glob("*.[ch]")):
+        digest.update(path.name.encode() + path.read_bytes())
+    digest.update(Path(__file__).with_name("model_description.py").read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def cached_fmu(fmi_version: int, log=None) -> Path:
+    """The FMU built from the current sources, from the cache, built there when missing."""
+    fmu = fmu_path(fmi_version, cache_root() / source_key())
+    if not fmu.exists():
+        if log is not None:
+            log(f"building {fmu.name} into {fmu.parent} ...")
+        build_fmu(fmi_version, fmu.parent)
+    return fmu
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,69 @@
+"""Cost of one co-simulation step: the full closed loop with logging against a bare fmpy loop.
+
+    python bench/step_cost.py [--repeat N]
+
+Both loops step the same FMU 2000 times in this process; set-up (instantiation, opening the
+log) is outside both timings. The bare loop only reads the outputs, sets the two inputs and
+steps, through fmpy. The closed loop is Execution.run of the scenario: the plant, the planner,
+the tracker and the MCAP logger. The last line is `ratio <closed-loop / bare>`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+from cosim.fmu import Fmu
+from cosim.plant import INPUTS, OUTPUTS
+from cosim.scenario import load
+from cosim.system import plant_parameters, run
+from cosim.cli import resolve_scenario
+from fmu_plant.build import cached_fmu
+
+
+def bare_loop_s(fmu_path: Path, parameters: dict, n_steps: int, h: float) -> float:
+    with Fmu(fmu_path) as fmu:
+        fmu.initialize(0.0, parameters)
+        raw = fmu.raw
+        set_real = raw.setReal if fmu.fmi_version == 2 else raw.setFloat64
+        get_real = raw.getReal if fmu.fmi_version == 2 else raw.getFloat64
+        inputs = fmu.value_references(list(INPUTS)[:2])
+        outputs = fmu.value_references(OUTPUTS)
+        start = time.perf_counter()
+        for k in range(n_steps):
+            get_real(outputs)
+            set_real(inputs, [1.0, 0.1])
+            raw.doStep(k * h, h)
+        get_real(outputs)
+        return time.perf_counter() - start
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default="heol_track")
+    parser.add_argument("--fmi", type=int, default=2, choices=(2, 3))
+    parser.add_argument("--repeat", type=int, default=10)
+    args = parser.parse_args()
+    scenario, text = load(resolve_scenario(args.scenario))
+    fmu = cached_fmu(args.fmi)
+    n, h = scenario.n_steps, scenario.simulation.step_s
+    bare, closed = [], []
+    with tempfile.TemporaryDirectory() as folder:
+        for _ in range(args.repeat):
+            bare.append(bare_loop_s(fmu, plant_parameters(scenario), n, h))
+            closed.append(run(scenario, text, Path(folder) / "bench.mcap", fmu=fmu).loop_s)
+    # the fastest of the interleaved repeats: the least disturbed by the rest of the machine
+    bare_us = min(bare) / n * 1e6
+    closed_us = min(closed) / n * 1e6
+    print(f"FMI {args.fmi}, {n} steps, fastest of {args.repeat} interleaved runs "
+          f"(medians: bare {statistics.median(bare) / n * 1e6:.1f}, closed {statistics.median(closed) / n * 1e6:.1f} us/step)")
+    print(f"bare fmpy loop         {bare_us:8.1f} us/step")
+    print(f"closed loop + logging  {closed_us:8.1f} us/step")
+    print(f"ratio {closed_us / bare_us:.2f}")
+
+
+if __name__ == "__main__":
+    main()

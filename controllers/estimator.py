@@ -1,0 +1,73 @@
+"""The algebraic estimator of F in the ultra-local model dy/dt = F + alpha u (ALGORITHMS.md section 4)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def estimator_weights(n: int, ts: float, alpha: float) -> tuple[np.ndarray, np.ndarray]:
+    """The FIR weights (on y_{k-N..k}, on u_{k-N..k-1}) of Fhat_k, oldest sample first:
+
+        w_y[j] = (j - N/2) / (Ts S),   w_u[i] = -alpha (i+1) (N-i) / (2 S),   S = N (N+1) (N+2) / 12.
+    """
+    s = n * (n + 1) * (n + 2) / 12.0
+    j = np.arange(n + 1)
+    i = np.arange(n)
+    return (j - n / 2.0) / (ts * s), -alpha * (i + 1) * (n - i) / (2.0 * s)
+
+
+class AlgebraicEstimator:
+    """Estimate F from the last N + 1 samples of y and the N inputs applied between them,
+    for several independent channels (the x and y axes) at once.
+
+    The paper's continuous form, window [t - T, t] with sigma = 0 the OLDEST sample,
+
+        Fhat(t) = -(6/T^3) int_0^T [(T - 2 sigma) y(t-T+sigma) + alpha sigma (T - sigma) u(t-T+sigma)] dsigma,
+
+    is replaced by the form that is exact for the sampled plant y_{j+1} = y_j + Ts (F + alpha u_j)
+    with ANY input sequence (N = T / Ts, S = N (N+1) (N+2) / 12):
+
+        Fhat_k = sum_{j=0..N} (j - N/2) / (Ts S) y_{k-N+j}  -  alpha sum_{i=0..N-1} (i+1) (N-i) / (2 S) u_{k-N+i}.
+
+    The first sum is the least-squares slope of y over the window; the input weights sum to one.
+    Both are FIR filters: the weights are computed once, the samples sit in a ring buffer, and
+    one matrix-vector product per step gives every channel. Until the window is full the
+    estimate is held at 0.
+    """
+
+    def __init__(self, window_s: float, ts: float, alpha: float = 1.0, channels: int = 1):
+        n = round(window_s / ts)
+        if n < 2:
+            raise ValueError(f"estimator window {window_s} s must span at least 2 steps of {ts} s")
+        self.n, self.channels = n, channels
+        w_y, w_u = estimator_weights(n, ts, alpha)
+        # Row r of the window holds [y_{k-N+r} (each channel), u_{k-N+r-1} (each channel)]:
+        # the oldest row's input is outside the window and gets weight 0.
+        rows = n + 1
+        weights = np.zeros((channels, rows, 2 * channels))
+        for c in range(channels):
+            weights[c, :, c] = w_y
+            weights[c, 1:, channels + c] = w_u
+        self._weights = weights.reshape(channels, -1)
+        # each row is stored twice, so that the window oldest-to-newest is one contiguous slice
+        self._rows = np.zeros((2 * rows, 2 * channels))
+        self._flat = self._rows.reshape(-1)  # the same memory, row after row
+        self._row = [0.0] * (2 * channels)
+        self._count = 0
+
+    def estimate(self, y_k) -> list[float]:
+        """Take the samples y_k (one per channel) and return Fhat_k (one per channel)."""
+        rows = self.n + 1
+        self._row[: self.channels] = y_k
+        position = self._count % rows
+        self._rows[position] = self._rows[position + rows] = self._row
+        self._count += 1
+        if self._count < rows:
+            return [0.0] * self.channels
+        width = 2 * self.channels
+        start = (self._count % rows) * width
+        return self._weights.dot(self._flat[start:start + rows * width]).tolist()
+
+    def apply(self, u_k) -> None:
+        """Record the inputs u_k (one per channel) applied from step k to k + 1."""
+        self._row[self.channels:] = u_k

@@ -1,0 +1,52 @@
+"""Reference trajectories t -> (x_ref, y_ref, dx_ref/dt, dy_ref/dt) (ALGORITHMS.md section 7)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+# Admissible ranges, read by the scenario parser.
+POSITIVE = {"min_exclusive": 0.0}
+
+
+@dataclass(frozen=True)
+class Sinusoid:
+    """R1 with its defaults: x = v t, y = A sin(2 pi t / P) (the paper's y = 3 sin(pi t / 10))."""
+
+    speed_m_per_s: float = field(default=1.0, metadata=POSITIVE)
+    amplitude_m: float = 3.0
+    period_s: float = field(default=20.0, metadata=POSITIVE)
+
+    def __call__(self, t: float) -> tuple[float, float, float, float]:
+        w = 2.0 * math.pi / self.period_s
+        return (self.speed_m_per_s * t, self.amplitude_m * math.sin(w * t),
+                self.speed_m_per_s, self.amplitude_m * w * math.cos(w * t))
+
+
+@dataclass(frozen=True)
+class Line:
+    """x = v t, y = y0."""
+
+    speed_m_per_s: float = field(default=1.0, metadata=POSITIVE)
+    y_m: float = 0.0
+
+    def __call__(self, t: float) -> tuple[float, float, float, float]:
+        return self.speed_m_per_s * t, self.y_m, self.speed_m_per_s, 0.0
+
+
+@dataclass(frozen=True)
+class LaneChange:
+    """x = v t, y = H (3 s^2 - 2 s^3) with s = t / D clamped to [0, 1]."""
+
+    speed_m_per_s: float = field(default=1.0, metadata=POSITIVE)
+    height_m: float = 4.0
+    duration_s: float = field(default=20.0, metadata=POSITIVE)
+
+    def __call__(self, t: float) -> tuple[float, float, float, float]:
+        s = min(max(t / self.duration_s, 0.0), 1.0)
+        inside = 0.0 < t / self.duration_s < 1.0
+        dy = self.height_m * 6.0 * s * (1.0 - s) / self.duration_s if inside else 0.0
+        return self.speed_m_per_s * t, self.height_m * (3.0 * s**2 - 2.0 * s**3), self.speed_m_per_s, dy
+
+
+REFERENCES = {"R1": Sinusoid, "line": Line, "lane_change": LaneChange}

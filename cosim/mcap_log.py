@@ -1,0 +1,101 @@
+"""The MCAP observer: every input and output of every block at every step, as JSON.
+
+Log contract (DESIGN.md): one JSON channel per block, topic `/<block>`, one message per step
+with the fields `t` [s] and all of the block's inputs and outputs, a JSON Schema per channel
+that gives each field's unit; log_time = publish_time = k * step in integer nanoseconds;
+metadata records given by the caller (`scenario`, `versions`, `fmu`) and attachments, both
+written first; zstd chunks, flushed at least once per simulated second; a run that fails ends
+with a metadata record `error` and a finished, indexed file.
+
+Non-finite numbers are written as JSON `null` (JavaScript readers reject NaN and Infinity).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Mapping
+
+import foxglove
+import orjson
+from foxglove import Channel, Context, Schema
+from foxglove.mcap import MCAPWriteOptions
+
+
+def encode(message: Mapping[str, Any]) -> bytes:
+    """JSON bytes of a flat message; orjson writes non-finite numbers as null."""
+    return orjson.dumps(message, option=orjson.OPT_SERIALIZE_NUMPY)
+
+
+def _field_schema(value, unit: str) -> dict:
+    if isinstance(value, str):
+        return {"type": "string"}
+    return {"type": ["number", "null"], "description": f"unit: {unit or '1'}; null when not finite"}
+
+
+def channel_schema(block, record: Mapping[str, Any]) -> dict:
+    """JSON Schema of a block's channel, from its declared signals and their first values."""
+    units = {"t": "s", **block.inputs, **block.outputs}
+    properties = {name: _field_schema(value, units[name]) for name, value in record.items()}
+    return {"title": f"/{block.name}", "type": "object", "properties": properties,
+            "required": list(properties), "additionalProperties": False}
+
+
+class McapLogger:
+    """Observer that writes the run to an MCAP file: foxglove-sdk's writer, zstd level 1 (the
+    fastest), single-threaded so that the same run gives the same bytes."""
+
+    def __init__(self, path: str | Path, metadata: Mapping[str, Mapping[str, str]] = (),
+                 attachments: list[tuple[str, str, bytes]] = (), flush_every_s: float = 1.0,
+                 context: Context | None = None):
+        self.path = Path(path)
+        self.metadata = dict(metadata)
+        self.attachments = list(attachments)
+        self.flush_every_s = flush_every_s
+        self.context = context or Context()
+        self.channels: dict[str, Channel] = {}
+        self._log = {}
+        self._writer = None
+
+    def start(self, execution) -> None:
+        self.execution = execution
+        self.step_ns = round(execution.step_size * 1e9)
+        self.flush_every = max(1, round(self.flush_every_s / execution.step_size))
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._writer = foxglove.open_mcap(str(self.path), allow_overwrite=True, context=self.context,
+                                          writer_options=MCAPWriteOptions(compression_threads=0, compression_level=1))
+        for name, data in self.metadata.items():
+            self._writer.write_metadata(name, dict(data))
+        for name, media_type, data in self.attachments:
+            self._writer.attach(log_time=0, create_time=0, name=name, media_type=media_type, data=data)
+        self._writer.flush()
+
+    def _register(self, signals) -> None:
+        for block in self.execution.blocks:
+            schema = Schema(name=f"dubins.{block.name}", encoding="jsonschema",
+                            data=json.dumps(channel_schema(block, signals[block.name])).encode())
+            channel = Channel(f"/{block.name}", schema=schema, message_encoding="json", context=self.context)
+            self.channels[block.name] = channel
+            # channel.base.log takes bytes directly, without Channel.log's checks of the message type
+            self._log[block.name] = getattr(channel, "base", channel).log
+
+    def observe(self, k: int, t: float, signals) -> None:
+        if k == 0:
+            self._register(signals)
+        time_ns = k * self.step_ns
+        for name, log in self._log.items():
+            log(encode(signals[name]), log_time=time_ns)
+        if (k + 1) % self.flush_every == 0:
+            self._writer.flush()
+
+    def stop(self, error: str | None) -> None:
+        if self._writer is None:
+            return
+        try:
+            if error is not None:
+                self._writer.write_metadata("error", {"message": error})
+        finally:
+            self._writer.close()
+            self._writer = None
+            for channel in self.channels.values():
+                channel.close()

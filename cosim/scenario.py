@@ -1,0 +1,325 @@
+"""Scenarios: TOML files parsed into typed, validated objects.
+
+Every key carries its SI unit in its name (`step_s`, `radius_m`, `gain_x_per_s`). Unknown keys,
+wrong types, out-of-range values and unreadable files raise ScenarioError with one line that
+names the key and the problem.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal, Union
+
+from controllers.references import REFERENCES
+
+POSITIVE = {"min_exclusive": 0.0}
+NON_NEGATIVE = {"min": 0.0}
+
+
+class ScenarioError(ValueError):
+    """A scenario cannot be used; the message is one line naming the key and the problem."""
+
+
+# ---- the scenario's parts -------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Simulation:
+    step_s: float = field(default=0.01, metadata=POSITIVE)
+    stop_time_s: float = field(default=20.0, metadata=POSITIVE)
+    fmi_version: Literal[2, 3] = 2
+
+
+@dataclass(frozen=True)
+class Start:
+    x_m: float = 0.0
+    y_m: float = 0.0
+
+
+@dataclass(frozen=True)
+class Heol:
+    """Flatness-based control with HEOL: iP gains K_x, K_y and the estimator window T."""
+
+    kind: Literal["heol"] = "heol"
+    gain_x_per_s: float = field(default=2.0, metadata=POSITIVE)
+    gain_y_per_s: float = field(default=2.0, metadata=POSITIVE)
+    window_s: float = field(default=0.5, metadata=POSITIVE)
+
+
+@dataclass(frozen=True)
+class Mfpc:
+    """Model-free predictive control: ultra-local model dz/dt = F + alpha u per axis, cost
+    q e^2 + r u^2 on a receding horizon H, estimator window T, |u2| <= u2_limit_rad."""
+
+    kind: Literal["mfpc"] = "mfpc"
+    alpha_x: float = field(default=1.0, metadata=POSITIVE)
+    alpha_y: float = field(default=1.0, metadata=POSITIVE)
+    horizon_s: float = field(default=1.0, metadata=POSITIVE)
+    weight_q: float = field(default=1.0, metadata=POSITIVE)
+    weight_r: float = field(default=1.0, metadata=POSITIVE)
+    window_s: float = field(default=0.5, metadata=POSITIVE)
+    u2_limit_rad: float = field(default=1.45, metadata={"min_exclusive": 0.0, "max_exclusive": math.pi / 2})
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """The crosswind mismatch p: uniform in [-amplitude, amplitude], a new value every hold_s."""
+
+    amplitude: float = field(default=0.0, metadata=NON_NEGATIVE)
+    hold_s: float = field(default=1.0, metadata={"min": 1e-9})
+    seed: int = 1
+
+
+@dataclass(frozen=True)
+class Noise:
+    std_m: float = field(default=0.0, metadata=NON_NEGATIVE)
+    seed: int = 2
+
+
+@dataclass(frozen=True)
+class Circle:
+    kind: Literal["circle"] = "circle"
+    center_m: tuple[float, float] = (0.0, 0.0)
+    radius_m: float = field(default=1.0, metadata=POSITIVE)
+
+
+@dataclass(frozen=True)
+class Polygon:
+    """A convex polygon; the vertices are stored counter-clockwise."""
+
+    kind: Literal["polygon"] = "polygon"
+    vertices_m: tuple[tuple[float, float], ...] = ()
+
+
+@dataclass(frozen=True)
+class Avoidance:
+    sensing_range_m: float = field(default=4.0, metadata=POSITIVE)
+    margin_m: float = field(default=0.5, metadata=NON_NEGATIVE)
+
+
+@dataclass(frozen=True)
+class Synchronisation:
+    """Shift the reference in time when the car is farther than threshold_m from it,
+    searching tau forward in [tau, tau + window_s]."""
+
+    enabled: bool = False
+    threshold_m: float = field(default=0.5, metadata=POSITIVE)
+    window_s: float = field(default=5.0, metadata=POSITIVE)
+
+
+Reference = Union[tuple(REFERENCES.values())]
+Controller = Union[Heol, Mfpc]
+Obstacle = Union[Circle, Polygon]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str = "scenario"
+    description: str = ""
+    simulation: Simulation = Simulation()
+    reference: Reference = REFERENCES["R1"]()
+    start: Start | None = None
+    controller: Controller = Heol()
+    disturbance: Disturbance = Disturbance()
+    noise: Noise = Noise()
+    obstacles: tuple[Obstacle, ...] = ()
+    avoidance: Avoidance = Avoidance()
+    synchronisation: Synchronisation = Synchronisation()
+
+    @property
+    def n_steps(self) -> int:
+        return round(self.simulation.stop_time_s / self.simulation.step_s)
+
+    def start_position(self) -> tuple[float, float]:
+        if self.start is not None:
+            return self.start.x_m, self.start.y_m
+        x, y, _, _ = self.reference(0.0)
+        return x, y
+
+
+# The variants of a union table, by the value of its `kind` key.
+KINDS = {
+    "reference": REFERENCES,
+    "controller": {"heol": Heol, "mfpc": Mfpc},
+    "obstacles": {"circle": Circle, "polygon": Polygon},
+}
+
+
+# ---- parsing ----------------------------------------------------------------------------
+
+
+def _type_name(value) -> str:
+    return {bool: "a boolean", int: "an integer", float: "a number", str: "a string", list: "an array",
+            dict: "a table"}.get(type(value), type(value).__name__)
+
+
+def _number(value, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(f"{where}: expected a number, got {_type_name(value)} {value!r}")
+    if not math.isfinite(value):
+        raise ScenarioError(f"{where}: expected a finite number, got {value!r}")
+    return float(value)
+
+
+def _check_range(value: float, limits: dict, where: str) -> None:
+    checks = [("min", lambda v, b: v >= b, ">="), ("min_exclusive", lambda v, b: v > b, ">"),
+              ("max", lambda v, b: v <= b, "<="), ("max_exclusive", lambda v, b: v < b, "<")]
+    for key, holds, symbol in checks:
+        if key in limits and not holds(value, limits[key]):
+            raise ScenarioError(f"{where} = {value!r}: must be {symbol} {limits[key]:g}")
+
+
+def _value(hint, value, where: str, limits: dict):
+    origin = typing.get_origin(hint)
+    if hint is float:
+        number = _number(value, where)
+        _check_range(number, limits, where)
+        return number
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ScenarioError(f"{where}: expected an integer, got {_type_name(value)} {value!r}")
+        if not -2**31 <= value < 2**31:
+            raise ScenarioError(f"{where} = {value}: must fit in 32 bits")
+        return value
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise ScenarioError(f"{where}: expected true or false, got {_type_name(value)} {value!r}")
+        return value
+    if hint is str:
+        if not isinstance(value, str):
+            raise ScenarioError(f"{where}: expected a string, got {_type_name(value)} {value!r}")
+        return value
+    if origin is Literal:
+        choices = typing.get_args(hint)
+        if value not in choices or isinstance(value, bool):
+            raise ScenarioError(f"{where} = {value!r}: must be one of {', '.join(map(repr, choices))}")
+        return value
+    if origin is tuple:
+        arguments = typing.get_args(hint)
+        if not isinstance(value, list):
+            raise ScenarioError(f"{where}: expected an array, got {_type_name(value)} {value!r}")
+        if len(arguments) == 2 and arguments[1] is Ellipsis:
+            return tuple(_value(arguments[0], item, f"{where}[{i}]", {}) for i, item in enumerate(value))
+        if len(value) != len(arguments):
+            raise ScenarioError(f"{where}: expected {len(arguments)} values, got {len(value)}")
+        return tuple(_value(a, item, f"{where}[{i}]", {}) for i, (a, item) in enumerate(zip(arguments, value)))
+    if origin in (Union, types.UnionType):
+        options = [a for a in typing.get_args(hint) if a is not type(None)]
+        if len(options) == 1:
+            return _value(options[0], value, where, limits)
+        return _variant(value, where)
+    if dataclasses.is_dataclass(hint):
+        return _table(hint, value, where)
+    raise TypeError(f"no parser for {hint!r}")  # a programming error, not a user one
+
+
+def _variant(value, where: str):
+    """A table whose `kind` key chooses its dataclass among KINDS[top-level key]."""
+    if not isinstance(value, dict):
+        raise ScenarioError(f"{where}: expected a table, got {_type_name(value)} {value!r}")
+    family = KINDS[where.split("[")[0]]
+    kind = value.get("kind", next(iter(family)))
+    if kind not in family:
+        raise ScenarioError(f"{where}.kind = {kind!r}: must be one of {', '.join(map(repr, family))}")
+    return _table(family[kind], value, where, ignore={"kind"})
+
+
+def _table(cls, value, where: str, ignore=frozenset()):
+    if not isinstance(value, dict):
+        raise ScenarioError(f"{where}: expected a table, got {_type_name(value)} {value!r}")
+    hints = typing.get_type_hints(cls)
+    known = {f.name for f in dataclasses.fields(cls)}
+    for key in value:
+        if key not in known and key not in ignore:
+            prefix = f"{where}." if where else ""
+            raise ScenarioError(f"unknown key {prefix}{key} (expected one of: {', '.join(sorted(known))})")
+    arguments = {}
+    for f in dataclasses.fields(cls):
+        if f.name in value:
+            arguments[f.name] = _value(hints[f.name], value[f.name], f"{where}.{f.name}" if where else f.name,
+                                       dict(f.metadata))
+    result = cls(**arguments)
+    check = getattr(_CHECKS, cls.__name__, None)
+    if check is not None:
+        result = check(result, where)
+    return result
+
+
+def _polygon(polygon: Polygon, where: str) -> Polygon:
+    """At least three vertices forming a convex polygon of positive area; made counter-clockwise."""
+    vertices = polygon.vertices_m
+    if len(vertices) < 3:
+        raise ScenarioError(f"{where}.vertices_m: a polygon needs at least 3 vertices, got {len(vertices)}")
+    n = len(vertices)
+    crosses = []
+    for i in range(n):
+        (ax, ay), (bx, by), (cx, cy) = vertices[i], vertices[(i + 1) % n], vertices[(i + 2) % n]
+        crosses.append((bx - ax) * (cy - by) - (by - ay) * (cx - bx))
+    if all(c > 0 for c in crosses):
+        return polygon
+    if all(c < 0 for c in crosses):
+        return dataclasses.replace(polygon, vertices_m=tuple(reversed(vertices)))
+    raise ScenarioError(f"{where}.vertices_m: the polygon is not strictly convex (or has repeated or aligned vertices)")
+
+
+def _scenario(scenario: Scenario, where: str) -> Scenario:
+    step, stop = scenario.simulation.step_s, scenario.simulation.stop_time_s
+    if abs(round(stop / step) * step - stop) > 1e-9 * max(1.0, stop):
+        raise ScenarioError(f"simulation.stop_time_s = {stop!r}: must be a multiple of simulation.step_s = {step!r}")
+    window = getattr(scenario.controller, "window_s", None)
+    if window is not None and round(window / step) < 2:
+        raise ScenarioError(f"controller.window_s = {window!r}: must span at least 2 steps of {step!r} s")
+    return scenario
+
+
+_CHECKS = types.SimpleNamespace(Polygon=_polygon, Scenario=_scenario)
+
+
+def parse(text: str, origin: str = "<scenario>") -> Scenario:
+    """A Scenario from TOML text; `origin` names the file in messages."""
+    try:
+        table = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise ScenarioError(f"{origin}: not valid TOML: {error}") from None
+    table.setdefault("name", Path(origin).stem)
+    try:
+        return _table(Scenario, table, "")
+    except ScenarioError as error:
+        raise ScenarioError(f"{origin}: {error}") from None
+
+
+def load(path: str | Path) -> tuple[Scenario, str]:
+    """The scenario in a file and the file's text."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: no such scenario file") from None
+    except (OSError, UnicodeDecodeError) as error:
+        raise ScenarioError(f"{path}: cannot be read: {error}") from None
+    return parse(text, str(path)), text
+
+
+def kind_of(part) -> str:
+    """The `kind` name of a reference, controller or obstacle."""
+    for family in KINDS.values():
+        for name, cls in family.items():
+            if type(part) is cls:
+                return name
+    raise KeyError(type(part).__name__)
+
+
+def to_dict(scenario: Scenario) -> dict:
+    """The resolved scenario (every default filled in) as plain data, kinds included; parse()
+    of the same data as TOML gives the same scenario back."""
+    data = dataclasses.asdict(scenario)
+    data["reference"] = {"kind": kind_of(scenario.reference), **data["reference"]}
+    if data["start"] is None:
+        del data["start"]
+    return data

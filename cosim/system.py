@@ -1,0 +1,106 @@
+"""A scenario made into an execution: the plant FMU, the planner and the tracker, connected,
+observed by the MCAP logger; and one run of it."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+import time
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import fmpy
+import numpy as np
+
+from controllers.heol import HeolTracker
+from controllers.planner import Planner
+from cosim.master import Connection, Execution
+from cosim.mcap_log import McapLogger
+from cosim.plant import PlantBlock
+from cosim.scenario import Heol, Scenario, to_dict
+from fmu_plant.build import cached_fmu, project_version
+
+CONNECTIONS = [
+    "plant.x_meas -> planner.x_meas",
+    "plant.y_meas -> planner.y_meas",
+    "plant.x_meas -> controller.x_meas",
+    "plant.y_meas -> controller.y_meas",
+    "planner.x_ref -> controller.x_ref",
+    "planner.y_ref -> controller.y_ref",
+    "planner.vx_ref -> controller.vx_ref",
+    "planner.vy_ref -> controller.vy_ref",
+    "controller.u1 -> plant.u1",
+    "controller.u2 -> plant.u2",
+]
+
+
+def plant_parameters(scenario: Scenario) -> dict:
+    x0, y0 = scenario.start_position()
+    return {"x0": x0, "y0": y0, "p_amplitude": scenario.disturbance.amplitude, "p_hold": scenario.disturbance.hold_s,
+            "p_seed": scenario.disturbance.seed, "noise_std": scenario.noise.std_m, "noise_seed": scenario.noise.seed}
+
+
+def controller_blocks(scenario: Scenario) -> list:
+    """The planner and the tracker of the scenario: pure blocks, fresh state."""
+    ts = scenario.simulation.step_s
+    planner = Planner(scenario.reference)
+    c = scenario.controller
+    if isinstance(c, Heol):
+        tracker = HeolTracker(c.gain_x_per_s, c.gain_y_per_s, c.window_s, ts)
+    else:
+        raise NotImplementedError(f"controller kind {c.kind!r} is not available yet")
+    return [planner, tracker]
+
+
+def _read_member(fmu: Path, name: str) -> bytes | None:
+    with zipfile.ZipFile(fmu) as archive:
+        return archive.read(name) if name in archive.namelist() else None
+
+
+def log_metadata(scenario: Scenario, fmu: Path) -> dict[str, dict[str, str]]:
+    """The `scenario` (resolved, one JSON value per table), `versions` and `fmu` records of a log."""
+    md = fmpy.read_model_description(str(fmu))
+    build = json.loads(_read_member(fmu, "documentation/build.json") or b"{}")
+    versions = {"dubins-cosim": project_version(), "fmpy": fmpy.__version__, "numpy": np.__version__,
+                "python": sys.version.split()[0], "fmi": md.fmiVersion,
+                "compiler": build.get("compiler", "unknown"), "cmake": build.get("cmake", "unknown")}
+    identity = {"file": fmu.name, "sha256": hashlib.sha256(fmu.read_bytes()).hexdigest(),
+                "instantiation_token": md.guid, "fmi_version": md.fmiVersion}
+    resolved = {key: json.dumps(value) for key, value in to_dict(scenario).items()}
+    return {"scenario": resolved, "versions": versions, "fmu": identity}
+
+
+@dataclass
+class RunResult:
+    log_path: Path
+    controller_ns: np.ndarray  # planner + tracker wall time per step
+    wall_s: float  # the whole run, set-up included
+    loop_s: float  # the stepping loop alone (Execution.run)
+
+
+def run(scenario: Scenario, scenario_text: str, log_path: str | Path, fmu: Path | None = None,
+        progress=None) -> RunResult:
+    """Run the scenario and write its log; a failed run still leaves a finished log with the error."""
+    fmi_version = scenario.simulation.fmi_version
+    fmu = Path(fmu) if fmu is not None else cached_fmu(fmi_version, log=progress)
+    started = time.perf_counter()
+    plant = PlantBlock(fmu, plant_parameters(scenario))
+    controllers = controller_blocks(scenario)
+    logger = McapLogger(
+        log_path, log_metadata(scenario, fmu),
+        attachments=[("scenario.toml", "application/toml", scenario_text.encode()),
+                     ("modelDescription.xml", "application/xml", _read_member(fmu, "modelDescription.xml"))],
+    )
+    execution = Execution([plant, *controllers], [Connection.parse(c) for c in CONNECTIONS],
+                          step_size=scenario.simulation.step_s, stop_time=scenario.simulation.stop_time_s,
+                          observers=[logger], timing=True)
+    loop_started = time.perf_counter()
+    try:
+        execution.run()
+    finally:
+        plant.close()
+    loop_s = time.perf_counter() - loop_started
+    per_step = np.sum(list(execution.step_ns.values()), axis=0)
+    return RunResult(Path(log_path), per_step, time.perf_counter() - started, loop_s)

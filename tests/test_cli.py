@@ -1,0 +1,79 @@
+"""The `cosim` command: runs, and one-line errors with exit code 2 for bad input."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+from conftest import SCENARIOS
+
+
+def cosim(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "cosim.cli", *map(str, args)], capture_output=True, text=True,
+                          cwd=cwd, env=os.environ.copy())
+
+
+def test_run_prints_the_table_and_writes_the_log(tmp_path, fmus):
+    out = tmp_path / "h.mcap"
+    result = cosim("run", SCENARIOS / "heol_track.toml", "--out", out, "--fmi", 3)
+    assert result.returncode == 0, result.stderr
+    header, row = result.stdout.strip().splitlines()[-2:]
+    assert "RMS err [m]" in header and "ctrl median [us]" in header and "wall [s]" in header
+    assert row.split()[0] == "heol_track" and row.split()[1] == "3"
+    assert 0.0 < float(row.split()[2]) < 0.04
+    assert out.stat().st_size > 10_000
+
+
+def test_the_default_scenario_is_bundled(tmp_path, fmus):
+    result = cosim("run", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "runs" / "heol_track.mcap").exists()
+
+
+BAD = {
+    "unknown-key": ("[controller]\nkind = 'heol'\ngain_z_per_s = 1.0\n", "unknown key controller.gain_z_per_s"),
+    "wrong-type": ("[noise]\nstd_m = 'loud'\n", "noise.std_m: expected a number, got a string"),
+    "out-of-range": ("[avoidance]\nmargin_m = -0.5\n", "avoidance.margin_m = -0.5: must be >= 0"),
+    "bad-kind": ("[reference]\nkind = 'spiral'\n", "reference.kind = 'spiral': must be one of"),
+    "bad-toml": ("[simulation\n", "not valid TOML"),
+    "not-a-multiple": ("[simulation]\nstop_time_s = 1.005\n", "must be a multiple of simulation.step_s"),
+    "bad-polygon": ("[[obstacles]]\nkind = 'polygon'\nvertices_m = [[0, 0], [1, 0]]\n", "at least 3 vertices"),
+    "non-convex": ("[[obstacles]]\nkind = 'polygon'\nvertices_m = [[0, 0], [2, 0], [1, 0.2], [2, 2], [0, 2]]\n",
+                   "not strictly convex"),
+    "bad-fmi": ("[simulation]\nfmi_version = 1\n", "simulation.fmi_version = 1: must be one of 2, 3"),
+}
+
+
+@pytest.mark.parametrize("case", BAD)
+def test_scenario_errors_are_one_line_with_exit_code_2(tmp_path, case):
+    text, expected = BAD[case]
+    path = tmp_path / f"{case}.toml"
+    path.write_text(text)
+    result = cosim("run", path, "--out", tmp_path / "x.mcap")
+    assert result.returncode == 2
+    assert result.stderr.count("\n") == 1 and "Traceback" not in result.stderr
+    assert str(path) in result.stderr and expected in result.stderr, result.stderr
+    assert not (tmp_path / "x.mcap").exists()
+
+
+def test_missing_scenario_file(tmp_path):
+    result = cosim("run", tmp_path / "nowhere.toml")
+    assert result.returncode == 2 and "no such scenario file" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_unknown_bundled_name():
+    result = cosim("run", "no_such_scenario")
+    assert result.returncode == 2 and "bundled" in result.stderr
+
+
+def test_missing_fmu_file(tmp_path):
+    result = cosim("run", SCENARIOS / "heol_track.toml", "--fmu", tmp_path / "none.fmu")
+    assert result.returncode == 2 and "--fmu" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_bad_option_value():
+    result = cosim("run", SCENARIOS / "heol_track.toml", "--fmi", "4")
+    assert result.returncode == 2 and "invalid choice" in result.stderr
