@@ -35,17 +35,19 @@ class AlgebraicEstimator:
     estimate is held at 0.
     """
 
-    def __init__(self, window_s: float, ts: float, alpha: float = 1.0, channels: int = 1):
+    def __init__(self, window_s: float, ts: float, alpha=1.0, channels: int = 1):
+        """alpha: one value for every channel, or one per channel."""
         n = round(window_s / ts)
         if n < 2:
             raise ValueError(f"estimator window {window_s} s must span at least 2 steps of {ts} s")
         self.n, self.channels = n, channels
-        w_y, w_u = estimator_weights(n, ts, alpha)
+        alphas = [alpha] * channels if isinstance(alpha, (int, float)) else list(alpha)
         # Row r of the window holds [y_{k-N+r} (each channel), u_{k-N+r-1} (each channel)]:
         # the oldest row's input is outside the window and gets weight 0.
         rows = n + 1
         weights = np.zeros((channels, rows, 2 * channels))
         for c in range(channels):
+            w_y, w_u = estimator_weights(n, ts, alphas[c])
             weights[c, :, c] = w_y
             weights[c, 1:, channels + c] = w_u
         self._weights = weights.reshape(channels, -1)

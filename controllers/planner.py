@@ -1,29 +1,277 @@
-"""The planner block: turns the reference into the active reference for the tracker."""
+"""The planner block: reference + synchronisation + avoidance -> the active reference.
+
+Modes (the `mode` output):
+
+- ``tracking``: the active reference is the original one at reference time r = t + tau;
+- ``bypass_left`` / ``bypass_right``: a taut string (tangent - boundary - tangent) around the
+  danger zone of the obstacle(s) that the reference crosses, passing them on the left or on the
+  right of the direction of travel, followed at constant speed;
+- ``rejoin``: the last tangent of the bypass, back onto the original reference, and the
+  junction that joins the car to a synchronised reference.
+
+Synchronisation (ALGORITHMS.md section 5): at start, when the car is farther than the threshold
+from its reference and synchronisation is enabled; and at the end of every bypass when the car
+is farther than the threshold from the rejoin point. Otherwise the reference continues from the
+rejoin point, so the active reference stays continuous.
+"""
 
 from __future__ import annotations
 
+import json
 import math
+from dataclasses import dataclass
 
-INPUTS = {"x_meas": "m", "y_meas": "m"}
+import numpy as np
+
+from controllers.geometry import (
+    bypass_chains,
+    convex_hull,
+    cumulative_lengths,
+    obstacle_from_dict,
+    point_at,
+    polygon_distance,
+    polyline_length,
+    segment_crosses,
+)
+from controllers.synchronisation import synchronise
+
+INPUTS = {"x_meas": "m", "y_meas": "m", "detected": ""}
 OUTPUTS = {
     "x_ref": "m", "y_ref": "m", "vx_ref": "m/s", "vy_ref": "m/s",
-    "u1_ref": "m/s", "u2_ref": "rad", "tau": "s", "mode": "",
+    "u1_ref": "m/s", "u2_ref": "rad", "tau": "s", "mode": "", "obstacle": "1",
 }
 
 
-class Planner:
-    """Active reference p_ref(t + tau) and its velocity, with the open-loop commands
-    u1_ref = |v_ref| and u2_ref = atan2(vy_ref, vx_ref) that follow it exactly."""
+@dataclass
+class Bypass:
+    """A planned detour: the path from A to B (B on the reference at reference time t_b)."""
 
+    path: list
+    cumulative: list
+    rejoin_s: float  # arc length where the final tangent back to the reference starts
+    speed: float  # [m/s], constant along the path
+    r_start: float  # reference time at which the bypass starts on the reference (A = p_ref(r_start))
+    r_low: float  # the reference time where the reference was left: the lower bound of resynchronisation
+    t_b: float  # reference time of the rejoin point B
+    side: str  # "left" or "right"
+    obstacle: int  # id of the obstacle the reference crosses first
+    started_t: float | None = None  # clock time at which it started
+
+    @property
+    def length(self) -> float:
+        return self.cumulative[-1]
+
+
+@dataclass
+class Junction:
+    """A fading offset from the car to the synchronised reference."""
+
+    start_t: float
+    duration: float
+    offset: tuple
+
+
+class Planner:
     inputs = INPUTS
     outputs = OUTPUTS
 
-    def __init__(self, reference, name: str = "planner"):
+    def __init__(self, reference, ts: float, margin_m: float = 0.5, side: str = "shorter",
+                 sync_enabled: bool = False, sync_threshold_m: float = 0.5, sync_window_s: float = 5.0,
+                 lead_m: float = 2.0, horizon_s: float = 20.0, name: str = "planner"):
+        if side not in ("shorter", "left", "right"):
+            raise ValueError(f"side {side!r} must be 'shorter', 'left' or 'right'")
         self.name = name
-        self.reference = reference
+        self.reference, self.ts = reference, ts
+        self.margin, self.side, self.lead, self.horizon = margin_m, side, lead_m, horizon_s
+        self.sync_enabled, self.sync_threshold, self.sync_window = sync_enabled, sync_threshold_m, sync_window_s
         self.tau = 0.0
+        self.zones: dict[int, list] = {}  # danger-zone polygons of the detected obstacles, by id
+        self.handled: set[int] = set()  # obstacles bypassed, or not on the reference's way
+        self.bypass: Bypass | None = None
+        self.junction: Junction | None = None
+        self._detected = "[]"
+
+    # -- synchronisation ----------------------------------------------------------------
+
+    def _synchronise(self, t: float, position, r_low: float, r_high: float) -> None:
+        """Shift the reference to the nearest point ahead (section 5), and join the car to it.
+
+        The junction adds to the shifted reference an offset that starts at the car and fades
+        with the smoothstep sigma(s) = 3 s^2 - 2 s^3 over T_j = 1.5 |offset| / |v_ref|: its extra
+        speed is then at most the reference speed, so the car neither rushes nor turns back
+        (the paper's 'modified trajectories')."""
+        self.tau = synchronise(self.reference, position, r_low, r_high, self.ts) - t
+        x, y, vx, vy = self.reference(t + self.tau)
+        offset = (position[0] - x, position[1] - y)
+        duration = 1.5 * math.hypot(*offset) / max(math.hypot(vx, vy), 1e-6)
+        self.junction = Junction(t, duration, offset) if duration > self.ts else None
+
+    def _active_reference(self, t: float) -> tuple[float, float, float, float, bool]:
+        """The original reference at t + tau, plus the fading junction offset; whether it is joining."""
+        x, y, vx, vy = self.reference(t + self.tau)
+        junction = self.junction
+        if junction is None:
+            return x, y, vx, vy, False
+        s = (t - junction.start_t) / junction.duration
+        if s >= 1.0:
+            self.junction = None
+            return x, y, vx, vy, False
+        fade = 1.0 - s * s * (3.0 - 2.0 * s)
+        rate = -6.0 * s * (1.0 - s) / junction.duration
+        ox, oy = junction.offset
+        return x + fade * ox, y + fade * oy, vx + rate * ox, vy + rate * oy, True
+
+    # -- avoidance ------------------------------------------------------------------------
+
+    def _learn(self, detected: str) -> bool:
+        """Take in the obstacles the sensor reports; whether there is a new one."""
+        new = False
+        for item in json.loads(detected):
+            if item["id"] not in self.zones:
+                self.zones[item["id"]] = obstacle_from_dict(item).zone_polygon(self.margin)
+                new = True
+        return new
+
+    def _inside(self, x: np.ndarray, y: np.ndarray, polygon) -> np.ndarray:
+        inside = np.ones(x.shape, dtype=bool)
+        for i, a in enumerate(polygon):
+            b = polygon[(i + 1) % len(polygon)]
+            inside &= (b[0] - a[0]) * (y - a[1]) - (b[1] - a[1]) * (x - a[0]) >= 0.0
+        return inside
+
+    def _crossing(self, polygon, r_now: float):
+        """(first reference time inside the polygon, reference time it leaves it) ahead, or None."""
+        times = r_now + self.ts * np.arange(round(self.horizon / self.ts) + 1)
+        x, y = self.reference.positions(times)
+        inside = self._inside(x, y, polygon)
+        if not inside.any():
+            return None
+        first = int(np.argmax(inside))
+        after = np.flatnonzero(~inside[first:])
+        last = first + (int(after[0]) - 1 if after.size else inside.size - 1 - first)
+        return float(times[first]), float(times[last])
+
+    def _reference_length(self, r_a: float, r_b: float) -> float:
+        times = np.linspace(r_a, r_b, max(2, round((r_b - r_a) / self.ts) + 1))
+        x, y = self.reference.positions(times)
+        return float(np.sum(np.hypot(np.diff(x), np.diff(y))))
+
+    def _plan(self, t: float, position, r_from: float | None = None, start_point=None) -> None:
+        """Plan a bypass of the first detected zone that the reference crosses ahead of r_from
+        (default: the current reference time).
+
+        The detour leaves the reference `lead` before the zone (or at once when that point is
+        passed) and rejoins it `lead` after. When it is replanned during a bypass it starts at
+        `start_point`, the current active reference point. Zones that the detour would cross
+        join the bypassed cluster, and the detour goes round the convex hull of the cluster.
+        """
+        r_now = t + self.tau if r_from is None else r_from
+        candidates = []
+        for obstacle_id, polygon in self.zones.items():
+            if obstacle_id in self.handled:
+                continue
+            crossing = self._crossing(polygon, r_now)
+            if crossing is None:
+                self.handled.add(obstacle_id)  # not on the way (a detour that meets it goes round it)
+            else:
+                candidates.append((crossing[0], obstacle_id))
+        if not candidates:
+            self.bypass = None
+            return
+        _, first = min(candidates)
+        cluster = {first}
+        for _ in range(len(self.zones)):
+            hull = convex_hull([p for i in cluster for p in self.zones[i]])
+            entry, exit_ = self._crossing(hull, r_now) or (r_now, r_now)
+            r_a = max(r_now, entry - self.lead / self._speed(entry))
+            r_b = exit_ + self.lead / self._speed(exit_)
+            a = start_point if start_point is not None else self._position(r_a)
+            if polygon_distance(a, hull) <= 0.0:  # seen too late: leave from the car's position
+                a = position
+            if polygon_distance(a, hull) <= 0.0:
+                self.handled |= cluster  # inside the zone already: nothing sensible to plan
+                self.bypass = None
+                return
+            left, right = bypass_chains(a, self._position(r_b), hull)
+            side = self.side if self.side != "shorter" else (
+                "left" if polyline_length(left) <= polyline_length(right) else "right")
+            path = left if side == "left" else right
+            crossed = {i for i, polygon in self.zones.items() if i not in cluster and any(
+                segment_crosses(p, q, polygon) for p, q in zip(path, path[1:]))}
+            if not crossed:
+                break
+            cluster |= crossed
+        cumulative = cumulative_lengths(path)
+        speed = self._reference_length(r_a, r_b) / (r_b - r_a)
+        self.handled |= cluster
+        starts_now = start_point is not None or a is position
+        self.bypass = Bypass(path=path, cumulative=cumulative, rejoin_s=cumulative[-2], speed=speed,
+                             r_start=r_a, r_low=r_now if start_point is not None else r_a, t_b=r_b, side=side,
+                             obstacle=first, started_t=t if starts_now else None)
+
+    def _position(self, r: float):
+        x, y, _, _ = self.reference(r)
+        return (x, y)
+
+    def _speed(self, r: float) -> float:
+        _, _, vx, vy = self.reference(r)
+        return math.hypot(vx, vy)
+
+    # -- the block ------------------------------------------------------------------------
+
+    def _output(self, x, y, vx, vy, mode, obstacle) -> dict:
+        return {"x_ref": x, "y_ref": y, "vx_ref": vx, "vy_ref": vy, "u1_ref": math.hypot(vx, vy),
+                "u2_ref": math.atan2(vy, vx), "tau": self.tau, "mode": mode, "obstacle": obstacle}
 
     def step(self, k: int, t: float, inputs) -> dict:
-        x, y, vx, vy = self.reference(t + self.tau)
-        return {"x_ref": x, "y_ref": y, "vx_ref": vx, "vy_ref": vy, "u1_ref": math.hypot(vx, vy),
-                "u2_ref": math.atan2(vy, vx), "tau": self.tau, "mode": "tracking"}
+        position = (inputs["x_meas"], inputs["y_meas"])
+        if k == 0 and self.sync_enabled:
+            x, y, _, _ = self.reference(t)
+            if math.hypot(position[0] - x, position[1] - y) > self.sync_threshold:
+                self._synchronise(t, position, t, t + self.sync_window)
+        if inputs["detected"] != self._detected:
+            self._detected = inputs["detected"]
+            if self._learn(self._detected):
+                self._replan(t, position)
+        bypass = self.bypass
+        if bypass is not None and bypass.started_t is None and t + self.tau >= bypass.r_start:
+            bypass.started_t = t
+        if bypass is None or bypass.started_t is None:
+            x, y, vx, vy, joining = self._active_reference(t)
+            return self._output(x, y, vx, vy, "rejoin" if joining else "tracking",
+                                float(bypass.obstacle) if bypass else -1.0)
+        s = bypass.speed * (t - bypass.started_t)
+        if s < bypass.length:
+            (x, y), (ex, ey) = point_at(bypass.path, bypass.cumulative, s)
+            mode = "rejoin" if s >= bypass.rejoin_s else f"bypass_{bypass.side}"
+            return self._output(x, y, bypass.speed * ex, bypass.speed * ey, mode, float(bypass.obstacle))
+        self._finish(t, position)
+        x, y, vx, vy, joining = self._active_reference(t)
+        return self._output(x, y, vx, vy, "rejoin" if joining else "tracking", -1.0)
+
+    def _replan(self, t: float, position) -> None:
+        """New obstacles: plan, or replan the pending or current bypass if they are in its way."""
+        bypass = self.bypass
+        if bypass is None:
+            self._plan(t, position)
+        elif bypass.started_t is None:
+            self.handled.discard(bypass.obstacle)
+            self._plan(t, position)
+        else:
+            s = bypass.speed * (t - bypass.started_t)
+            here, _ = point_at(bypass.path, bypass.cumulative, s)
+            rest = [here] + [p for p, c in zip(bypass.path, bypass.cumulative) if c > s]
+            for obstacle_id, polygon in self.zones.items():
+                if obstacle_id not in self.handled and any(segment_crosses(p, q, polygon) for p, q in zip(rest, rest[1:])):
+                    self._plan(t, position, r_from=bypass.r_low, start_point=here)
+                    return
+
+    def _finish(self, t: float, position) -> None:
+        """End of a bypass: back on the reference at B, resynchronised if the car is far from B."""
+        bypass = self.bypass
+        self.bypass = None
+        self.tau = bypass.t_b - t
+        b = bypass.path[-1]
+        if math.hypot(position[0] - b[0], position[1] - b[1]) > self.sync_threshold:
+            self._synchronise(t, position, bypass.r_low, bypass.t_b + self.sync_window)
+        self._plan(t, position)

@@ -1,9 +1,14 @@
-"""Reference trajectories t -> (x_ref, y_ref, dx_ref/dt, dy_ref/dt) (ALGORITHMS.md section 7)."""
+"""Reference trajectories t -> (x_ref, y_ref, dx_ref/dt, dy_ref/dt) (ALGORITHMS.md section 7).
+
+Each is defined for every t (before 0 and after its end too); `positions` evaluates many times
+at once, for searches along the reference."""
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+
+import numpy as np
 
 # Admissible ranges, read by the scenario parser.
 POSITIVE = {"min_exclusive": 0.0}
@@ -22,6 +27,9 @@ class Sinusoid:
         return (self.speed_m_per_s * t, self.amplitude_m * math.sin(w * t),
                 self.speed_m_per_s, self.amplitude_m * w * math.cos(w * t))
 
+    def positions(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.speed_m_per_s * t, self.amplitude_m * np.sin(2.0 * math.pi / self.period_s * t)
+
 
 @dataclass(frozen=True)
 class Line:
@@ -32,6 +40,9 @@ class Line:
 
     def __call__(self, t: float) -> tuple[float, float, float, float]:
         return self.speed_m_per_s * t, self.y_m, self.speed_m_per_s, 0.0
+
+    def positions(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.speed_m_per_s * t, np.full_like(t, self.y_m)
 
 
 @dataclass(frozen=True)
@@ -47,6 +58,10 @@ class LaneChange:
         inside = 0.0 < t / self.duration_s < 1.0
         dy = self.height_m * 6.0 * s * (1.0 - s) / self.duration_s if inside else 0.0
         return self.speed_m_per_s * t, self.height_m * (3.0 * s**2 - 2.0 * s**3), self.speed_m_per_s, dy
+
+    def positions(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        s = np.clip(t / self.duration_s, 0.0, 1.0)
+        return self.speed_m_per_s * t, self.height_m * (3.0 * s**2 - 2.0 * s**3)
 
 
 REFERENCES = {"R1": Sinusoid, "line": Line, "lane_change": LaneChange}

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import importlib.resources
 import sys
 from pathlib import Path
@@ -17,7 +18,7 @@ from fmpy import read_model_description
 from cosim.fmu import FmuError
 from cosim.logfile import read_log
 from cosim.master import ExecutionError
-from cosim.metrics import tracking_summary
+from cosim.metrics import compute
 from cosim.scenario import ScenarioError, load
 from cosim.system import run
 from fmu_plant.build import DEFAULT_OUT, BuildError, build_fmus
@@ -66,22 +67,78 @@ def _progress(message: str) -> None:
     print(message, file=sys.stderr, flush=True)
 
 
-def command_run(args) -> int:
-    path = resolve_scenario(args.scenario)
+COLUMNS = [  # (header, metric key, format)
+    ("RMS err [m]", "rms_error_m", "{:.3f}"),
+    ("max err [m]", "max_error_m", "{:.3f}"),
+    ("RMS byp [m]", "rms_error_bypass_m", "{:.3f}"),
+    ("clear [m]", "min_clearance_m", "{:.3f}"),
+    ("hit", "collision", "{}"),
+    ("in zone [s]", "time_in_danger_zone_s", "{:.2f}"),
+    ("detour [m]", "detour_m", "{:.2f}"),
+    ("tau [s]", "final_tau_s", "{:.2f}"),
+    ("int u1^2", "effort_u1_m2_per_s", "{:.1f}"),
+    ("max u1", "max_u1_m_per_s", "{:.2f}"),
+    ("max|u2|", "max_abs_u2_rad", "{:.2f}"),
+    ("max|du2|", "max_abs_du2_rad_per_s", "{:.1f}"),
+]
+TIMING = [("ctrl med [us]", 50), ("p99 [us]", 99), ("max [us]", 100)]
+
+
+def _header(with_timing: bool) -> str:
+    cells = [f"{'scenario':<16}", f"{'FMI':>3}"] + [f"{h:>{max(len(h), 6)}}" for h, _, _ in COLUMNS]
+    if with_timing:
+        cells += [f"{h:>{len(h)}}" for h, _ in TIMING]
+    return " ".join(cells)
+
+
+def _row(name: str, fmi: int, metrics: dict, controller_ns=None) -> str:
+    cells = [f"{name:<16}", f"{fmi:>3}"]
+    for header, key, form in COLUMNS:
+        value = metrics[key]
+        text = "yes" if value is True else "no" if value is False else form.format(value)
+        cells.append(f"{text:>{max(len(header), 6)}}")
+    if controller_ns is not None:
+        micros = np.asarray(controller_ns) / 1000.0
+        cells += [f"{np.percentile(micros, q):>{len(h)}.1f}" for h, q in TIMING]
+    return " ".join(cells)
+
+
+def _run_one(path: Path, args, out: Path | None) -> tuple[str, str]:
+    """Run one scenario; its metrics row and its log path."""
     scenario, text = load(path)
     if args.fmi is not None:
         scenario = dataclasses.replace(scenario, simulation=dataclasses.replace(scenario.simulation, fmi_version=args.fmi))
+    result = run(scenario, text, out or RUNS / f"{scenario.name}.mcap", fmu=args.fmu, progress=_progress)
+    metrics = compute(read_log(result.log_path)).as_dict()
+    return _row(scenario.name, scenario.simulation.fmi_version, metrics, result.controller_ns), str(result.log_path)
+
+
+def command_run(args) -> int:
     if args.fmu is not None and not args.fmu.is_file():
         raise UsageError(f"--fmu {args.fmu}: no such file")
-    out = args.out or RUNS / f"{scenario.name}.mcap"
-    result = run(scenario, text, out, fmu=args.fmu, progress=_progress)
-    summary = tracking_summary(read_log(result.log_path))
-    micros = result.controller_ns / 1000.0
-    print(f"{'scenario':<16} {'FMI':>3} {'RMS err [m]':>11} {'max err [m]':>11} "
-          f"{'ctrl median [us]':>16} {'ctrl p99 [us]':>13} {'wall [s]':>8}  log")
-    print(f"{scenario.name:<16} {scenario.simulation.fmi_version:>3} {summary['rms_error_m']:>11.4f} "
-          f"{summary['max_error_m']:>11.4f} {np.median(micros):>16.1f} {np.percentile(micros, 99):>13.1f} "
-          f"{result.wall_s:>8.2f}  {result.log_path}")
+    if args.all:
+        if args.scenario is not None or args.out is not None:
+            raise UsageError("--all runs every bundled scenario: give no SCENARIO and no --out")
+        paths = [bundled_scenarios()[name] for name in sorted(bundled_scenarios())]
+    else:
+        paths = [resolve_scenario(args.scenario or DEFAULT_SCENARIO)]
+    print(_header(with_timing=True) + "  log")
+    for path in paths:
+        row, log = _run_one(path, args, args.out)
+        print(f"{row}  {log}", flush=True)
+    return 0
+
+
+def command_metrics(args) -> int:
+    for path in args.logs:
+        if not path.is_file():
+            raise UsageError(f"{path}: no such log file")
+    print(_header(with_timing=False) + "  log")
+    for path in args.logs:
+        log = read_log(path)
+        name = json.loads(log.metadata["scenario"]["name"])
+        fmi = int(float(log.metadata["versions"]["fmi"]))
+        print(f"{_row(name, fmi, compute(log).as_dict())}  {path}")
     return 0
 
 
@@ -94,12 +151,17 @@ def parser() -> argparse.ArgumentParser:
     fmu.set_defaults(handler=command_fmu)
 
     run_ = commands.add_parser("run", help="run a scenario and write its MCAP log")
-    run_.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO,
+    run_.add_argument("scenario", nargs="?",
                       help=f"scenario TOML file, or the name of a bundled one (default: {DEFAULT_SCENARIO})")
+    run_.add_argument("--all", action="store_true", help="run every bundled scenario (scenarios/)")
     run_.add_argument("--fmi", type=int, choices=(2, 3), help="FMI version of the plant FMU (default: the scenario's)")
     run_.add_argument("--out", type=Path, help="log file (default: runs/<scenario>.mcap)")
     run_.add_argument("--fmu", type=Path, help="use this plant FMU instead of the one built from the sources")
     run_.set_defaults(handler=command_run)
+
+    metrics = commands.add_parser("metrics", help="print the metrics of run logs (ALGORITHMS.md section 8)")
+    metrics.add_argument("logs", nargs="+", type=Path, metavar="LOG")
+    metrics.set_defaults(handler=command_metrics)
     return root
 
 

@@ -2,17 +2,91 @@
 
 from __future__ import annotations
 
+import json
+from dataclasses import asdict, dataclass
+
 import numpy as np
 
+from controllers.geometry import obstacle_from_dict
+from controllers.references import REFERENCES
 from cosim.logfile import Log
 
 SETTLING_S = 2.0  # tracking errors are taken over t >= 2 s
+
+
+@dataclass(frozen=True)
+class Metrics:
+    rms_error_m: float  # |p - p_ref_active|, t >= 2 s
+    max_error_m: float
+    rms_error_tracking_m: float  # the same, outside bypasses (mode "tracking")
+    rms_error_bypass_m: float  # inside bypasses (NaN when there was none)
+    min_clearance_m: float  # min over time and obstacles of the distance to the boundary (inf: none)
+    collision: bool  # min_clearance_m < 0
+    time_in_danger_zone_s: float  # time with clearance < margin
+    detour_m: float  # path length minus the reference's over the same reference times
+    final_tau_s: float  # the reference's time offset at the end: negative is time lost
+    effort_u1_m2_per_s: float  # int u1^2 dt
+    max_u1_m_per_s: float
+    max_abs_u2_rad: float
+    max_abs_du2_rad_per_s: float  # max |du2/dt|, from the step differences wrapped to (-pi, pi]
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def obstacles_of(log: Log) -> list:
+    return [obstacle_from_dict(o) for o in json.loads(log.metadata["scenario"]["obstacles"])]
+
+
+def clearance(log: Log) -> np.ndarray:
+    """Distance from the true position to the nearest obstacle boundary at each step (inf: none)."""
+    plant = log["/plant"]
+    distances = [np.array([o.distance((x, y)) for x, y in zip(plant["x"], plant["y"])]) for o in obstacles_of(log)]
+    return np.min(distances, axis=0) if distances else np.full(plant["x"].shape, np.inf)
 
 
 def tracking_error(log: Log) -> np.ndarray:
     """|p - p_ref_active| at each step, from the true position and the planner's active reference."""
     plant, planner = log["/plant"], log["/planner"]
     return np.hypot(plant["x"] - planner["x_ref"], plant["y"] - planner["y_ref"])
+
+
+def _rms(values: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(values**2))) if values.size else float("nan")
+
+
+def compute(log: Log) -> Metrics:
+    plant, planner = log["/plant"], log["/planner"]
+    t = plant["t"]
+    ts = float(t[1] - t[0])
+    settled = t >= SETTLING_S - 1e-9
+    error = tracking_error(log)
+    tracking = np.array([m == "tracking" for m in planner["mode"]])
+    gap = clearance(log)
+    margin = json.loads(log.metadata["scenario"]["avoidance"])["margin_m"]
+    reference_table = json.loads(log.metadata["scenario"]["reference"])
+    reference = REFERENCES[reference_table.pop("kind")](**reference_table)
+    r_first, r_last = t[0] + planner["tau"][0], t[-1] + planner["tau"][-1]
+    times = np.linspace(r_first, r_last, max(2, len(t)))
+    xr, yr = reference.positions(times)
+    path = float(np.sum(np.hypot(np.diff(plant["x"]), np.diff(plant["y"]))))
+    reference_length = float(np.sum(np.hypot(np.diff(xr), np.diff(yr))))
+    u1, u2 = plant["u1"], plant["u2"]
+    return Metrics(
+        rms_error_m=_rms(error[settled]),
+        max_error_m=float(np.max(error[settled])),
+        rms_error_tracking_m=_rms(error[settled & tracking]),
+        rms_error_bypass_m=_rms(error[settled & ~tracking]),
+        min_clearance_m=float(np.min(gap)),
+        collision=bool(np.min(gap) < 0.0),
+        time_in_danger_zone_s=float(np.sum(gap < margin) * ts),
+        detour_m=path - reference_length,
+        final_tau_s=float(planner["tau"][-1]),
+        effort_u1_m2_per_s=float(np.sum(u1[:-1] ** 2) * ts),
+        max_u1_m_per_s=float(np.max(u1)),
+        max_abs_u2_rad=float(np.max(np.abs(u2))),
+        max_abs_du2_rad_per_s=float(np.max(np.abs(np.angle(np.exp(1j * np.diff(u2))))) / ts),
+    )
 
 
 def tracking_summary(log: Log) -> dict[str, float]:

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal, Union
 
+from controllers.geometry import Circle, Polygon
 from controllers.references import REFERENCES
 
 POSITIVE = {"min_exclusive": 0.0}
@@ -61,9 +62,9 @@ class Mfpc:
     alpha_x: float = field(default=1.0, metadata=POSITIVE)
     alpha_y: float = field(default=1.0, metadata=POSITIVE)
     horizon_s: float = field(default=1.0, metadata=POSITIVE)
-    weight_q: float = field(default=1.0, metadata=POSITIVE)
+    weight_q: float = field(default=9.0, metadata=POSITIVE)
     weight_r: float = field(default=1.0, metadata=POSITIVE)
-    window_s: float = field(default=0.5, metadata=POSITIVE)
+    window_s: float = field(default=0.3, metadata=POSITIVE)
     u2_limit_rad: float = field(default=1.45, metadata={"min_exclusive": 0.0, "max_exclusive": math.pi / 2})
 
 
@@ -83,24 +84,14 @@ class Noise:
 
 
 @dataclass(frozen=True)
-class Circle:
-    kind: Literal["circle"] = "circle"
-    center_m: tuple[float, float] = (0.0, 0.0)
-    radius_m: float = field(default=1.0, metadata=POSITIVE)
-
-
-@dataclass(frozen=True)
-class Polygon:
-    """A convex polygon; the vertices are stored counter-clockwise."""
-
-    kind: Literal["polygon"] = "polygon"
-    vertices_m: tuple[tuple[float, float], ...] = ()
-
-
-@dataclass(frozen=True)
 class Avoidance:
+    """An obstacle is seen within sensing_range_m of the measured position; its danger zone is
+    the obstacle grown by margin_m; a bypass leaves the reference lead_m before the zone and
+    rejoins it lead_m after."""
+
     sensing_range_m: float = field(default=4.0, metadata=POSITIVE)
     margin_m: float = field(default=0.5, metadata=NON_NEGATIVE)
+    lead_m: float = field(default=2.0, metadata=NON_NEGATIVE)
 
 
 @dataclass(frozen=True)
@@ -147,7 +138,7 @@ class Scenario:
 KINDS = {
     "reference": REFERENCES,
     "controller": {"heol": Heol, "mfpc": Mfpc},
-    "obstacles": {"circle": Circle, "polygon": Polygon},
+    "obstacles": {"circle": Circle, "polygon": Polygon},  # with kind fields of their own
 }
 
 

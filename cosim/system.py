@@ -15,25 +15,24 @@ import fmpy
 import numpy as np
 
 from controllers.heol import HeolTracker
+from controllers.mfpc import MfpcTracker
 from controllers.planner import Planner
+from controllers.sensor import ObstacleSensor
 from cosim.master import Connection, Execution
 from cosim.mcap_log import McapLogger
 from cosim.plant import PlantBlock
 from cosim.scenario import Heol, Scenario, to_dict
 from fmu_plant.build import cached_fmu, project_version
 
-CONNECTIONS = [
-    "plant.x_meas -> planner.x_meas",
-    "plant.y_meas -> planner.y_meas",
-    "plant.x_meas -> controller.x_meas",
-    "plant.y_meas -> controller.y_meas",
-    "planner.x_ref -> controller.x_ref",
-    "planner.y_ref -> controller.y_ref",
-    "planner.vx_ref -> controller.vx_ref",
-    "planner.vy_ref -> controller.vy_ref",
-    "controller.u1 -> plant.u1",
-    "controller.u2 -> plant.u2",
-]
+def connections(tracker) -> list[str]:
+    """plant -> sensor -> planner -> tracker -> plant; the tracker takes what it declares."""
+    lines = [f"plant.{signal} -> {block}.{signal}" for block in ("sensor", "planner") for signal in ("x_meas", "y_meas")]
+    lines.append("sensor.detected -> planner.detected")
+    for signal in tracker.inputs:
+        source = "plant" if signal in PlantBlock.outputs else "planner"
+        lines.append(f"{source}.{signal} -> {tracker.name}.{signal}")
+    lines += [f"{tracker.name}.u1 -> plant.u1", f"{tracker.name}.u2 -> plant.u2"]
+    return lines
 
 
 def plant_parameters(scenario: Scenario) -> dict:
@@ -43,15 +42,20 @@ def plant_parameters(scenario: Scenario) -> dict:
 
 
 def controller_blocks(scenario: Scenario) -> list:
-    """The planner and the tracker of the scenario: pure blocks, fresh state."""
+    """The sensor, the planner and the tracker of the scenario: pure blocks, fresh state."""
     ts = scenario.simulation.step_s
-    planner = Planner(scenario.reference)
-    c = scenario.controller
+    c, avoidance, sync = scenario.controller, scenario.avoidance, scenario.synchronisation
     if isinstance(c, Heol):
         tracker = HeolTracker(c.gain_x_per_s, c.gain_y_per_s, c.window_s, ts)
+        side = "shorter"
     else:
-        raise NotImplementedError(f"controller kind {c.kind!r} is not available yet")
-    return [planner, tracker]
+        tracker = MfpcTracker(c.alpha_x, c.alpha_y, c.horizon_s, c.weight_q, c.weight_r, c.window_s,
+                              c.u2_limit_rad, ts)
+        side = "right"  # the u2 constraint: MFPC always passes on the right (ALGORITHMS.md 3)
+    sensor = ObstacleSensor(scenario.obstacles, avoidance.sensing_range_m)
+    planner = Planner(scenario.reference, ts, margin_m=avoidance.margin_m, side=side, lead_m=avoidance.lead_m,
+                      sync_enabled=sync.enabled, sync_threshold_m=sync.threshold_m, sync_window_s=sync.window_s)
+    return [sensor, planner, tracker]
 
 
 def _read_member(fmu: Path, name: str) -> bytes | None:
@@ -93,7 +97,7 @@ def run(scenario: Scenario, scenario_text: str, log_path: str | Path, fmu: Path 
         attachments=[("scenario.toml", "application/toml", scenario_text.encode()),
                      ("modelDescription.xml", "application/xml", _read_member(fmu, "modelDescription.xml"))],
     )
-    execution = Execution([plant, *controllers], [Connection.parse(c) for c in CONNECTIONS],
+    execution = Execution([plant, *controllers], [Connection.parse(c) for c in connections(controllers[-1])],
                           step_size=scenario.simulation.step_s, stop_time=scenario.simulation.stop_time_s,
                           observers=[logger], timing=True)
     loop_started = time.perf_counter()

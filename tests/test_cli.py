@@ -21,10 +21,31 @@ def test_run_prints_the_table_and_writes_the_log(tmp_path, fmus):
     result = cosim("run", SCENARIOS / "heol_track.toml", "--out", out, "--fmi", 3)
     assert result.returncode == 0, result.stderr
     header, row = result.stdout.strip().splitlines()[-2:]
-    assert "RMS err [m]" in header and "ctrl median [us]" in header and "wall [s]" in header
+    assert "RMS err [m]" in header and "clear [m]" in header and "ctrl med [us]" in header
     assert row.split()[0] == "heol_track" and row.split()[1] == "3"
     assert 0.0 < float(row.split()[2]) < 0.04
+    assert row.split()[-1] == str(out)
     assert out.stat().st_size > 10_000
+
+
+def test_run_all_prints_a_row_per_bundled_scenario_and_metrics_reads_logs(tmp_path, fmus):
+    result = cosim("run", "--all", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    rows = result.stdout.strip().splitlines()[1:]
+    names = sorted(p.stem for p in SCENARIOS.glob("*.toml"))
+    assert [row.split()[0] for row in rows] == names
+    assert all(row.split()[6] == "no" for row in rows)  # no collision
+    log = tmp_path / "runs" / "heol_nominal.mcap"
+    metrics = cosim("metrics", log)
+    assert metrics.returncode == 0, metrics.stderr
+    row = metrics.stdout.strip().splitlines()[-1].split()
+    nominal = next(r.split() for r in rows if r.startswith("heol_nominal"))
+    assert row[:14] == nominal[:14]  # the same metrics from the log as from the run
+
+
+def test_metrics_of_a_missing_log(tmp_path):
+    result = cosim("metrics", tmp_path / "none.mcap")
+    assert result.returncode == 2 and "no such log file" in result.stderr
 
 
 def test_the_default_scenario_is_bundled(tmp_path, fmus):

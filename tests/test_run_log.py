@@ -23,7 +23,9 @@ from cosim.system import run
 
 CHANNELS = {
     "/plant": {"t", "u1", "u2", "p_ext", "x", "y", "x_meas", "y_meas", "p"},
-    "/planner": {"t", "x_meas", "y_meas", "x_ref", "y_ref", "vx_ref", "vy_ref", "u1_ref", "u2_ref", "tau", "mode"},
+    "/sensor": {"t", "x_meas", "y_meas", "n_detected", "detected"},
+    "/planner": {"t", "x_meas", "y_meas", "detected", "x_ref", "y_ref", "vx_ref", "vy_ref", "u1_ref", "u2_ref",
+                 "tau", "mode", "obstacle"},
     "/controller": {"t", "x_meas", "y_meas", "x_ref", "y_ref", "vx_ref", "vy_ref", "u1", "u2", "Fhat_x", "Fhat_y"},
 }
 
@@ -77,7 +79,7 @@ def test_no_nan_or_infinity_tokens_and_schemas_describe_the_messages(heol_log):
         summary = reader.get_summary()
     units = json.loads(next(s for s in summary.schemas.values() if s.name == "dubins.plant").data)
     assert "unit: m/s" in units["properties"]["u1"]["description"]
-    assert summary.statistics.message_count == 3 * 2001
+    assert summary.statistics.message_count == len(CHANNELS) * 2001
     assert all(chunk.compression == "zstd" for chunk in summary.chunk_indexes)
 
 
@@ -127,7 +129,7 @@ def test_a_failing_run_leaves_a_finished_log_with_the_error(tmp_path, fmus):
     original = system.controller_blocks
 
     def failing_blocks(s):
-        planner, tracker = original(s)
+        *others, tracker = original(s)
         step = tracker.step
 
         def broken(k, t, inputs):
@@ -136,7 +138,7 @@ def test_a_failing_run_leaves_a_finished_log_with_the_error(tmp_path, fmus):
             return step(k, t, inputs)
 
         tracker.step = broken
-        return [planner, tracker]
+        return [*others, tracker]
 
     system.controller_blocks = failing_blocks
     try:
@@ -147,7 +149,7 @@ def test_a_failing_run_leaves_a_finished_log_with_the_error(tmp_path, fmus):
     with open(path, "rb") as stream:
         reader = make_reader(stream)
         summary = reader.get_summary()  # indexed: the summary section is there
-        assert summary is not None and summary.statistics.message_count == 3 * 500
+        assert summary is not None and summary.statistics.message_count == len(CHANNELS) * 500
         errors = [m for m in reader.iter_metadata() if m.name == "error"]
     assert len(errors) == 1 and "tracker broke" in errors[0].metadata["message"]
 
@@ -163,7 +165,7 @@ KILLED_RUN = textwrap.dedent(
     original = system.controller_blocks
 
     def hanging_blocks(s):
-        planner, tracker = original(s)
+        *others, tracker = original(s)
         step = tracker.step
 
         def hang(k, t, inputs):
@@ -173,7 +175,7 @@ KILLED_RUN = textwrap.dedent(
             return step(k, t, inputs)
 
         tracker.step = hang
-        return [planner, tracker]
+        return [*others, tracker]
 
     system.controller_blocks = hanging_blocks
     system.run(scenario, text, sys.argv[2])
@@ -208,7 +210,7 @@ def test_a_run_killed_with_sigkill_loses_at_most_the_last_second(tmp_path, fmus)
     finally:
         process.wait()
     counts = _complete_messages(path)
-    assert len(counts) == 3  # every channel has messages
+    assert len(counts) == len(CHANNELS)  # every channel has messages
     for times in counts.values():
         assert times == [k * 10_000_000 for k in range(len(times))]  # complete and in order
         steps = len(times)
