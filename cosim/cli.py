@@ -16,7 +16,9 @@ import numpy as np
 from fmpy import read_model_description
 
 from cosim.fmu import FmuError
-from cosim.logfile import read_log
+from cosim.compare import DEFAULT_ATOL, DEFAULT_RTOL, compare, format_report, parse_tolerances
+from cosim.logfile import LogError, read_log, recover
+from cosim.replay import replay_controllers, replay_full
 from cosim.master import ExecutionError
 from cosim.metrics import compute
 from cosim.scenario import ScenarioError, load
@@ -130,15 +132,51 @@ def command_run(args) -> int:
 
 
 def command_metrics(args) -> int:
-    for path in args.logs:
-        if not path.is_file():
-            raise UsageError(f"{path}: no such log file")
+    logs = [(path, read_log(path)) for path in args.logs]
     print(_header(with_timing=False) + "  log")
-    for path in args.logs:
-        log = read_log(path)
+    for path, log in logs:
         name = json.loads(log.metadata["scenario"]["name"])
         fmi = int(float(log.metadata["versions"]["fmi"]))
         print(f"{_row(name, fmi, compute(log).as_dict())}  {path}")
+    return 0
+
+
+def _tolerance_options(command) -> None:
+    command.add_argument("--rtol", type=float, default=DEFAULT_RTOL, help=f"relative tolerance (default {DEFAULT_RTOL:g})")
+    command.add_argument("--atol", type=float, default=DEFAULT_ATOL, help=f"absolute tolerance (default {DEFAULT_ATOL:g})")
+    command.add_argument("--tol", action="append", metavar="TOPIC.FIELD=TOL",
+                         help="absolute tolerance of one signal, e.g. /controller.u2=1e-6 (repeatable)")
+    command.add_argument("--json", action="store_true", help="print the report as JSON")
+
+
+def _report(new: Path, golden: Path, args) -> int:
+    try:
+        tolerances = parse_tolerances(args.tol)
+    except ValueError as error:
+        raise UsageError(str(error)) from None
+    report = compare(read_log(new), read_log(golden), rtol=args.rtol, atol=args.atol, tolerances=tolerances)
+    print(json.dumps(report.as_dict(), indent=2) if args.json else format_report(report, str(new), str(golden)))
+    return 0 if report.ok else 1
+
+
+def command_compare(args) -> int:
+    return _report(args.new, args.golden, args)
+
+
+def command_replay(args) -> int:
+    read_log(args.log)  # a truncated or unreadable log fails here, with its one-line message
+    scenario = load(args.scenario)[0] if args.scenario else None
+    out = args.out or RUNS / f"{args.log.stem}.replay.mcap"
+    if args.controllers_only:
+        replay_controllers(args.log, out, scenario)
+    else:
+        replay_full(args.log, out, scenario, fmu=args.fmu)
+    return _report(out, args.log, args)
+
+
+def command_recover(args) -> int:
+    count = recover(args.broken, args.out)
+    print(f"{args.out}: {count} messages recovered from {args.broken}")
     return 0
 
 
@@ -162,6 +200,27 @@ def parser() -> argparse.ArgumentParser:
     metrics = commands.add_parser("metrics", help="print the metrics of run logs (ALGORITHMS.md section 8)")
     metrics.add_argument("logs", nargs="+", type=Path, metavar="LOG")
     metrics.set_defaults(handler=command_metrics)
+
+    compare_ = commands.add_parser("compare", help="compare a log with a golden log, signal by signal")
+    compare_.add_argument("new", type=Path, metavar="NEW")
+    compare_.add_argument("golden", type=Path, metavar="GOLDEN")
+    _tolerance_options(compare_)
+    compare_.set_defaults(handler=command_compare)
+
+    replay = commands.add_parser("replay", help="re-run the scenario embedded in a log and compare with the log")
+    replay.add_argument("log", type=Path, metavar="LOG")
+    replay.add_argument("--controllers-only", action="store_true",
+                        help="feed the logged plant outputs to fresh controller blocks, with no FMU")
+    replay.add_argument("--scenario", type=Path, help="use this scenario instead of the one in the log")
+    replay.add_argument("--out", type=Path, help="the replayed log (default: runs/<log>.replay.mcap)")
+    replay.add_argument("--fmu", type=Path, help="use this plant FMU instead of the one built from the sources")
+    _tolerance_options(replay)
+    replay.set_defaults(handler=command_replay)
+
+    recover_ = commands.add_parser("recover", help="turn the file left by a killed run into a valid, indexed MCAP")
+    recover_.add_argument("broken", type=Path, metavar="BROKEN")
+    recover_.add_argument("out", type=Path, metavar="OUT")
+    recover_.set_defaults(handler=command_recover)
     return root
 
 
@@ -169,7 +228,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     try:
         return args.handler(args)
-    except (ScenarioError, UsageError) as error:
+    except (ScenarioError, UsageError, LogError) as error:
         print(f"cosim: {error}", file=sys.stderr)
         return 2
     except (ExecutionError, FmuError, BuildError) as error:

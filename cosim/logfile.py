@@ -2,12 +2,22 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from struct import error as struct_error
 
 import numpy as np
+import orjson
+from mcap.exceptions import McapError
 from mcap.reader import make_reader
+from mcap.records import Attachment, Channel, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+from mcap.writer import CompressionType, Writer
+from zstandard import ZstdError as zstd_error
+
+
+class LogError(ValueError):
+    """A log cannot be read; the message is one line naming the file and what to do."""
 
 
 @dataclass
@@ -35,14 +45,36 @@ def _columns(messages: list[dict]) -> dict[str, object]:
     return columns
 
 
+def _open_indexed(path: Path, stream):
+    """The indexed reader of a finished MCAP file, or a LogError that says what is wrong."""
+    head = stream.read(8)
+    stream.seek(0)
+    if head != b"\x89MCAP0\r\n":
+        raise LogError(f"{path}: not an MCAP file")
+    reader = make_reader(stream)
+    try:
+        summary = reader.get_summary()
+    except (McapError, ValueError, EOFError, struct_error):
+        summary = None
+    if summary is None:
+        raise LogError(f"{path}: the file is truncated or was not finished (no summary); "
+                       f"run `cosim recover {path} RECOVERED.mcap` and use the recovered file")
+    return reader
+
+
 def read_log(path: str | Path) -> Log:
+    path = Path(path)
     log = Log()
     rows: dict[str, list[dict]] = {}
     times: dict[str, list[int]] = {}
-    with open(path, "rb") as stream:
-        reader = make_reader(stream)
+    try:
+        stream = open(path, "rb")
+    except OSError as error:
+        raise LogError(f"{path}: cannot be read: {error.strerror or error}") from None
+    with stream:
+        reader = _open_indexed(path, stream)
         for _, channel, message in reader.iter_messages(log_time_order=True):
-            rows.setdefault(channel.topic, []).append(json.loads(message.data))
+            rows.setdefault(channel.topic, []).append(orjson.loads(message.data))
             times.setdefault(channel.topic, []).append(message.log_time)
         for record in reader.iter_metadata():
             log.metadata[record.name] = dict(record.metadata)
@@ -52,3 +84,51 @@ def read_log(path: str | Path) -> Log:
         log.signals[topic] = _columns(messages)
         log.log_times[topic] = np.array(times[topic], dtype=np.int64)
     return log
+
+
+def complete_records(path: str | Path) -> list:
+    """Every complete record of a possibly truncated MCAP file, in file order (the messages of
+    every complete chunk included); reading stops at the first incomplete record."""
+    records = []
+    with open(path, "rb") as stream:
+        try:
+            for record in StreamReader(stream, skip_magic=False).records:
+                records.append(record)
+        except (McapError, ValueError, EOFError, struct_error, zstd_error):
+            pass  # the cut
+    return records
+
+
+def recover(broken: str | Path, out: str | Path) -> int:
+    """Write `out`, a finished, indexed MCAP file holding every complete record of `broken`
+    (schemas, channels, messages, metadata, attachments); returns the number of messages."""
+    records = complete_records(broken)
+    if not records:
+        raise LogError(f"{broken}: no MCAP record could be read from it")
+    schemas = {r.id: r for r in records if isinstance(r, Schema)}
+    channels = {r.id: r for r in records if isinstance(r, Channel)}
+    count = 0
+    with open(out, "wb") as stream:
+        writer = Writer(stream, compression=CompressionType.ZSTD)
+        writer.start(profile="", library="dubins-cosim recover")
+        schema_ids, channel_ids = {}, {}
+        for record in records:
+            if isinstance(record, Metadata):
+                writer.add_metadata(record.name, dict(record.metadata))
+            elif isinstance(record, Attachment):
+                writer.add_attachment(create_time=record.create_time, log_time=record.log_time, name=record.name,
+                                      media_type=record.media_type, data=record.data)
+            elif isinstance(record, Message) and record.channel_id in channels:
+                channel = channels[record.channel_id]
+                if channel.id not in channel_ids:
+                    schema = schemas.get(channel.schema_id)
+                    if schema is not None and schema.id not in schema_ids:
+                        schema_ids[schema.id] = writer.register_schema(schema.name, schema.encoding, schema.data)
+                    channel_ids[channel.id] = writer.register_channel(
+                        channel.topic, channel.message_encoding, schema_ids.get(channel.schema_id, 0),
+                        dict(channel.metadata))
+                writer.add_message(channel_ids[channel.id], log_time=record.log_time, data=record.data,
+                                   publish_time=record.publish_time, sequence=record.sequence)
+                count += 1
+        writer.finish()
+    return count

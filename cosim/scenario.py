@@ -285,6 +285,14 @@ def parse(text: str, origin: str = "<scenario>") -> Scenario:
         raise ScenarioError(f"{origin}: {error}") from None
 
 
+def from_dict(data: dict, origin: str = "<scenario>") -> Scenario:
+    """A Scenario from plain data (as to_dict gives, or as a log's `scenario` record holds)."""
+    try:
+        return _table(Scenario, dict(data), "")
+    except ScenarioError as error:
+        raise ScenarioError(f"{origin}: {error}") from None
+
+
 def load(path: str | Path) -> tuple[Scenario, str]:
     """The scenario in a file and the file's text."""
     path = Path(path)

@@ -63,6 +63,11 @@ def _read_member(fmu: Path, name: str) -> bytes | None:
         return archive.read(name) if name in archive.namelist() else None
 
 
+def scenario_record(scenario: Scenario) -> dict[str, str]:
+    """The resolved scenario as a metadata record: one JSON value per table."""
+    return {key: json.dumps(value) for key, value in to_dict(scenario).items()}
+
+
 def log_metadata(scenario: Scenario, fmu: Path) -> dict[str, dict[str, str]]:
     """The `scenario` (resolved, one JSON value per table), `versions` and `fmu` records of a log."""
     md = fmpy.read_model_description(str(fmu))
@@ -72,8 +77,7 @@ def log_metadata(scenario: Scenario, fmu: Path) -> dict[str, dict[str, str]]:
                 "compiler": build.get("compiler", "unknown"), "cmake": build.get("cmake", "unknown")}
     identity = {"file": fmu.name, "sha256": hashlib.sha256(fmu.read_bytes()).hexdigest(),
                 "instantiation_token": md.guid, "fmi_version": md.fmiVersion}
-    resolved = {key: json.dumps(value) for key, value in to_dict(scenario).items()}
-    return {"scenario": resolved, "versions": versions, "fmu": identity}
+    return {"scenario": scenario_record(scenario), "versions": versions, "fmu": identity}
 
 
 @dataclass

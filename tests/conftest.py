@@ -30,3 +30,16 @@ def fmus(fmu_cache):
 def fmu_path(request, fmus):
     """Each FMU in turn."""
     return fmus[request.param]
+
+
+GOLDEN = ROOT / "logs" / "golden"
+
+
+def pytest_addoption(parser):
+    parser.addoption("--update-golden", action="store_true",
+                     help="rewrite logs/golden/ from the current code instead of comparing with it")
+
+
+@pytest.fixture(scope="session")
+def update_golden(request):
+    return request.config.getoption("--update-golden")

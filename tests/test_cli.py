@@ -45,7 +45,7 @@ def test_run_all_prints_a_row_per_bundled_scenario_and_metrics_reads_logs(tmp_pa
 
 def test_metrics_of_a_missing_log(tmp_path):
     result = cosim("metrics", tmp_path / "none.mcap")
-    assert result.returncode == 2 and "no such log file" in result.stderr
+    assert result.returncode == 2 and "cannot be read" in result.stderr and "Traceback" not in result.stderr
 
 
 def test_the_default_scenario_is_bundled(tmp_path, fmus):

@@ -1,0 +1,140 @@
+"""Signal-by-signal comparison of two run logs: structure first, then values with tolerances,
+reporting the FIRST divergence (time, topic.field, golden value, new value, tolerance)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from cosim.logfile import Log
+
+DEFAULT_RTOL = 1e-9
+DEFAULT_ATOL = 1e-9
+
+
+@dataclass
+class Divergence:
+    time_s: float
+    signal: str  # "/topic.field"
+    golden: object
+    new: object
+    tolerance: float | None  # None for strings, which must be equal
+
+
+@dataclass
+class SignalReport:
+    signal: str
+    max_abs_error: float | None  # None for strings
+    tolerance: str
+    ok: bool
+
+
+@dataclass
+class Report:
+    structure: list[str] = field(default_factory=list)  # structural differences, one line each
+    signals: list[SignalReport] = field(default_factory=list)
+    first_divergence: Divergence | None = None
+
+    @property
+    def ok(self) -> bool:
+        return not self.structure and self.first_divergence is None
+
+    def as_dict(self) -> dict:
+        return {"ok": self.ok, "structure": self.structure,
+                "first_divergence": None if self.first_divergence is None else asdict(self.first_divergence),
+                "signals": [asdict(s) for s in self.signals]}
+
+
+def parse_tolerances(items) -> dict[str, float]:
+    """`topic.field=TOL` items (the topic with or without its leading slash) -> {"/topic.field": TOL}."""
+    tolerances = {}
+    for item in items or ():
+        name, sep, value = item.partition("=")
+        try:
+            tolerance = float(value)
+        except ValueError:
+            tolerance = math.nan
+        if not sep or "." not in name or not tolerance >= 0.0:
+            raise ValueError(f"--tol {item!r}: expected topic.field=TOLERANCE with a tolerance >= 0")
+        tolerances["/" + name.lstrip("/")] = tolerance
+    return tolerances
+
+
+def _structure(new: Log, golden: Log) -> list[str]:
+    problems = []
+    for topic in sorted(set(golden.signals) - set(new.signals)):
+        problems.append(f"channel {topic} is missing")
+    for topic in sorted(set(new.signals) - set(golden.signals)):
+        problems.append(f"channel {topic} is extra")
+    for topic in sorted(set(golden.signals) & set(new.signals)):
+        g, n = golden.signals[topic], new.signals[topic]
+        problems += [f"field {topic}.{f} is missing" for f in g if f not in n]
+        problems += [f"field {topic}.{f} is extra" for f in n if f not in g]
+        g_times, n_times = golden.log_times[topic], new.log_times[topic]
+        if len(g_times) != len(n_times):
+            problems.append(f"channel {topic} has {len(n_times)} messages, golden {len(g_times)}")
+        elif not np.array_equal(g_times, n_times):
+            k = int(np.argmax(g_times != n_times))
+            problems.append(f"channel {topic}: message {k} at log time {n_times[k]} ns, golden {g_times[k]} ns")
+    return problems
+
+
+def _value(v):
+    if isinstance(v, (float, np.floating)):
+        return None if math.isnan(v) else float(v)
+    return v
+
+
+def compare(new: Log, golden: Log, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
+            tolerances: dict[str, float] | None = None) -> Report:
+    """Compare `new` with `golden`. A numeric field is within tolerance where
+    |new - golden| <= tol, tol = tolerances["/topic.field"] if given, else atol + rtol |golden|;
+    null (not finite) equals null only. Strings must be equal. Values are compared only on
+    channels whose structure matches."""
+    tolerances = tolerances or {}
+    report = Report(structure=_structure(new, golden))
+    comparable = [t for t in golden.signals if t in new.signals
+                  and len(golden.log_times[t]) == len(new.log_times[t])
+                  and np.array_equal(golden.log_times[t], new.log_times[t])]
+    first = None  # (time ns, order, Divergence)
+    for order, (topic, name) in enumerate((t, f) for t in comparable for f in golden.signals[t] if f in new.signals[t]):
+        signal = f"{topic}.{name}"
+        g, n = golden.signals[topic][name], new.signals[topic][name]
+        times = golden.log_times[topic]
+        if isinstance(g, list) or isinstance(n, list):  # strings
+            bad = [k for k, (a, b) in enumerate(zip(g, n)) if a != b]
+            report.signals.append(SignalReport(signal, None, "equal", not bad))
+            if bad and (first is None or (times[bad[0]], order) < first[:2]):
+                first = (times[bad[0]], order, Divergence(times[bad[0]] / 1e9, signal, g[bad[0]], n[bad[0]], None))
+            continue
+        both_null = np.isnan(g) & np.isnan(n)
+        error = np.where(both_null, 0.0, np.abs(n - g))
+        error = np.where(np.isnan(error), np.inf, error)  # one side null
+        tolerance = np.full(g.shape, tolerances[signal]) if signal in tolerances else atol + rtol * np.abs(np.nan_to_num(g))
+        bad = np.flatnonzero(error > tolerance)
+        worst = float(np.max(error)) if error.size else 0.0
+        described = f"{tolerances[signal]:g}" if signal in tolerances else f"{atol:g} + {rtol:g} |golden|"
+        report.signals.append(SignalReport(signal, worst, described, bad.size == 0))
+        if bad.size and (first is None or (times[bad[0]], order) < first[:2]):
+            k = int(bad[0])
+            first = (times[k], order, Divergence(times[k] / 1e9, signal, _value(g[k]), _value(n[k]), float(tolerance[k])))
+    report.first_divergence = None if first is None else first[2]
+    return report
+
+
+def format_report(report: Report, new_name: str, golden_name: str) -> str:
+    lines = [f"compare {new_name} with golden {golden_name}: {'within tolerance' if report.ok else 'DIFFERENT'}"]
+    for problem in report.structure:
+        lines.append(f"  structure: {problem}")
+    d = report.first_divergence
+    if d is not None:
+        tolerance = "must be equal" if d.tolerance is None else f"tolerance {d.tolerance:.3g}"
+        lines.append(f"  first divergence: t = {d.time_s:.2f} s, {d.signal}: golden {d.golden!r}, new {d.new!r} ({tolerance})")
+    if report.signals:
+        lines.append(f"  {'signal':<28} {'max abs error':>14}  {'tolerance':<24} result")
+        for s in report.signals:
+            error = "(strings)" if s.max_abs_error is None else f"{s.max_abs_error:.3g}"
+            lines.append(f"  {s.signal:<28} {error:>14}  {s.tolerance:<24} {'ok' if s.ok else 'OUTSIDE'}")
+    return "\n".join(lines)

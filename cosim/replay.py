@@ -1,0 +1,65 @@
+"""Replaying a log: the scenario it embeds run again, or its plant outputs fed to fresh
+controller blocks (no FMU), each compared with the log."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from cosim.logfile import Log, read_log
+from cosim.master import Connection, Execution
+from cosim.mcap_log import McapLogger
+from cosim.plant import OUTPUTS as PLANT_OUTPUTS
+from cosim.plant import PlantBlock
+from cosim.scenario import Scenario, from_dict
+from cosim.system import connections, controller_blocks, run, scenario_record
+
+
+def scenario_of(log: Log, origin: str = "log") -> Scenario:
+    """The resolved scenario a log was run with (its `scenario` metadata record)."""
+    data = {key: json.loads(value) for key, value in log.metadata["scenario"].items()}
+    return from_dict(data, f"{origin} (scenario record)")
+
+
+class LoggedPlant:
+    """A simulator block that plays back the plant outputs of a log, step by step."""
+
+    name = "plant"
+    inputs = PlantBlock.inputs
+    outputs = PlantBlock.outputs
+    defaults = PlantBlock.defaults
+
+    def __init__(self, log: Log, step_s: float):
+        plant = log["/plant"]
+        self.step_s = step_s
+        self.rows = [dict(zip(PLANT_OUTPUTS, values)) for values in zip(*(plant[name].tolist() for name in PLANT_OUTPUTS))]
+
+    def read(self, t: float) -> dict[str, float]:
+        return self.rows[round(t / self.step_s)]
+
+    def advance(self, t: float, h: float, inputs) -> None:
+        pass
+
+
+def replay_full(log_path: Path, out: Path, scenario: Scenario | None = None, fmu: Path | None = None) -> Path:
+    """Run the scenario embedded in the log (or `scenario`) again, writing `out`."""
+    log = read_log(log_path)
+    scenario = scenario or scenario_of(log, str(log_path))
+    text = log.attachments.get("scenario.toml", b"").decode()
+    run(scenario, text, out, fmu=fmu)
+    return out
+
+
+def replay_controllers(log_path: Path, out: Path, scenario: Scenario | None = None) -> Path:
+    """Feed the logged plant outputs to fresh controller blocks, writing `out` (no FMU)."""
+    log = read_log(log_path)
+    scenario = scenario or scenario_of(log, str(log_path))
+    blocks = controller_blocks(scenario)
+    plant = LoggedPlant(log, scenario.simulation.step_s)
+    metadata = {name: log.metadata[name] for name in ("versions", "fmu") if name in log.metadata}
+    logger = McapLogger(out, {"scenario": scenario_record(scenario), **metadata})
+    execution = Execution([plant, *blocks], [Connection.parse(c) for c in connections(blocks[-1])],
+                          step_size=scenario.simulation.step_s, stop_time=scenario.simulation.stop_time_s,
+                          observers=[logger])
+    execution.run()
+    return out

@@ -1,0 +1,35 @@
+"""Edited copies of logs, for the comparison tests."""
+
+from __future__ import annotations
+
+import json
+
+from mcap.reader import make_reader
+from mcap.writer import CompressionType, Writer
+
+
+def copy_log(source, target, edit=None, drop_topics=()):
+    """Copy a log; edit(topic, index, message) returns the message to write (a dict), or None to
+    drop it; channels in drop_topics are left out."""
+    with open(source, "rb") as stream, open(target, "wb") as out:
+        reader = make_reader(stream)
+        writer = Writer(out, compression=CompressionType.ZSTD)
+        writer.start()
+        for record in reader.iter_metadata():
+            writer.add_metadata(record.name, dict(record.metadata))
+        channels, counts = {}, {}
+        for schema, channel, message in reader.iter_messages(log_time_order=True):
+            if channel.topic in drop_topics:
+                continue
+            if channel.id not in channels:
+                schema_id = writer.register_schema(schema.name, schema.encoding, schema.data)
+                channels[channel.id] = writer.register_channel(channel.topic, channel.message_encoding, schema_id)
+            index = counts.get(channel.topic, 0)
+            counts[channel.topic] = index + 1
+            decoded = json.loads(message.data)
+            if edit is not None:
+                decoded = edit(channel.topic, index, decoded)
+            if decoded is not None:
+                writer.add_message(channels[channel.id], log_time=message.log_time, data=json.dumps(decoded).encode(),
+                                   publish_time=message.publish_time)
+        writer.finish()
