@@ -38,7 +38,7 @@ from controllers.synchronisation import synchronise
 INPUTS = {"x_meas": "m", "y_meas": "m", "detected": ""}
 OUTPUTS = {
     "x_ref": "m", "y_ref": "m", "vx_ref": "m/s", "vy_ref": "m/s",
-    "u1_ref": "m/s", "u2_ref": "rad", "tau": "s", "mode": "", "obstacle": "1",
+    "u1_ref": "m/s", "u2_ref": "rad", "tau": "s", "mode": "", "obstacle": "1", "path": "m",
 }
 
 
@@ -60,6 +60,10 @@ class Bypass:
     @property
     def length(self) -> float:
         return self.cumulative[-1]
+
+    def __post_init__(self):
+        # the path as a JSON list of [x, y] in metres (mm resolution): the planner's `path` output
+        self.path_json = json.dumps([[round(x, 3), round(y, 3)] for x, y in self.path], separators=(",", ":"))
 
 
 @dataclass
@@ -221,7 +225,8 @@ class Planner:
 
     def _output(self, x, y, vx, vy, mode, obstacle) -> dict:
         return {"x_ref": x, "y_ref": y, "vx_ref": vx, "vy_ref": vy, "u1_ref": math.hypot(vx, vy),
-                "u2_ref": math.atan2(vy, vx), "tau": self.tau, "mode": mode, "obstacle": obstacle}
+                "u2_ref": math.atan2(vy, vx), "tau": self.tau, "mode": mode, "obstacle": obstacle,
+                "path": self.bypass.path_json if self.bypass is not None else "[]"}
 
     def step(self, k: int, t: float, inputs) -> dict:
         position = (inputs["x_meas"], inputs["y_meas"])

@@ -18,6 +18,7 @@ from fmpy import read_model_description
 from cosim.fmu import FmuError
 from cosim.compare import DEFAULT_ATOL, DEFAULT_RTOL, compare, format_report, parse_tolerances
 from cosim.logfile import LogError, read_log, recover
+from cosim.plots import write_figures
 from cosim.replay import replay_controllers, replay_full
 from cosim.master import ExecutionError
 from cosim.metrics import compute
@@ -27,6 +28,7 @@ from fmu_plant.build import DEFAULT_OUT, BuildError, build_fmus
 
 DEFAULT_SCENARIO = "heol_track"
 RUNS = Path("runs")
+FIGURES = RUNS / "figures"
 
 
 class UsageError(ValueError):
@@ -106,13 +108,17 @@ def _row(name: str, fmi: int, metrics: dict, controller_ns=None) -> str:
 
 
 def _run_one(path: Path, args, out: Path | None) -> tuple[str, str]:
-    """Run one scenario; its metrics row and its log path."""
+    """Run one scenario (and plot it with --plots); its metrics row and its log path."""
     scenario, text = load(path)
     if args.fmi is not None:
         scenario = dataclasses.replace(scenario, simulation=dataclasses.replace(scenario.simulation, fmi_version=args.fmi))
-    result = run(scenario, text, out or RUNS / f"{scenario.name}.mcap", fmu=args.fmu, progress=_progress)
-    metrics = compute(read_log(result.log_path)).as_dict()
-    return _row(scenario.name, scenario.simulation.fmi_version, metrics, result.controller_ns), str(result.log_path)
+    live = (args.live_host, args.live_port) if args.live else None
+    result = run(scenario, text, out or RUNS / f"{scenario.name}.mcap", fmu=args.fmu, progress=_progress, live=live)
+    log = read_log(result.log_path)
+    if args.plots:
+        write_figures(log, FIGURES / scenario.name)
+    row = _row(scenario.name, scenario.simulation.fmi_version, compute(log).as_dict(), result.controller_ns)
+    return row, str(result.log_path)
 
 
 def command_run(args) -> int:
@@ -159,6 +165,13 @@ def _report(new: Path, golden: Path, args) -> int:
     return 0 if report.ok else 1
 
 
+def command_plot(args) -> int:
+    log = read_log(args.log)
+    for path in write_figures(log, args.out or FIGURES / args.log.stem):
+        print(path)
+    return 0
+
+
 def command_compare(args) -> int:
     return _report(args.new, args.golden, args)
 
@@ -195,11 +208,21 @@ def parser() -> argparse.ArgumentParser:
     run_.add_argument("--fmi", type=int, choices=(2, 3), help="FMI version of the plant FMU (default: the scenario's)")
     run_.add_argument("--out", type=Path, help="log file (default: runs/<scenario>.mcap)")
     run_.add_argument("--fmu", type=Path, help="use this plant FMU instead of the one built from the sources")
+    run_.add_argument("--live", action="store_true",
+                      help="stream the run to Foxglove over WebSocket, paced to real time (default: nothing listens)")
+    run_.add_argument("--live-host", default="127.0.0.1", help="address the live server binds (default: 127.0.0.1)")
+    run_.add_argument("--live-port", type=int, default=8765, help="port of the live server (default: 8765)")
+    run_.add_argument("--plots", action="store_true", help=f"also write the paper's figures into {FIGURES}/<scenario>/")
     run_.set_defaults(handler=command_run)
 
     metrics = commands.add_parser("metrics", help="print the metrics of run logs (ALGORITHMS.md section 8)")
     metrics.add_argument("logs", nargs="+", type=Path, metavar="LOG")
     metrics.set_defaults(handler=command_metrics)
+
+    plot = commands.add_parser("plot", help="write the paper's figures of a log as PNG")
+    plot.add_argument("log", type=Path, metavar="LOG")
+    plot.add_argument("-o", "--out", type=Path, help=f"folder (default: {FIGURES}/<log name>)")
+    plot.set_defaults(handler=command_plot)
 
     compare_ = commands.add_parser("compare", help="compare a log with a golden log, signal by signal")
     compare_.add_argument("new", type=Path, metavar="NEW")

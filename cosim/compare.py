@@ -1,5 +1,8 @@
 """Signal-by-signal comparison of two run logs: structure first, then values with tolerances,
-reporting the FIRST divergence (time, topic.field, golden value, new value, tolerance)."""
+reporting the FIRST divergence (time, topic.field, golden value, new value, tolerance).
+
+The Foxglove scene topics (/tf, /scene) are derived from the signals; they are compared for
+presence and message counts only."""
 
 from __future__ import annotations
 
@@ -64,6 +67,13 @@ def parse_tolerances(items) -> dict[str, float]:
 
 def _structure(new: Log, golden: Log) -> list[str]:
     problems = []
+    for topic in sorted(set(golden.scene) - set(new.scene)):
+        problems.append(f"channel {topic} is missing")
+    for topic in sorted(set(new.scene) - set(golden.scene)):
+        problems.append(f"channel {topic} is extra")
+    for topic in sorted(set(golden.scene) & set(new.scene)):
+        if len(golden.scene[topic]) != len(new.scene[topic]):
+            problems.append(f"channel {topic} has {len(new.scene[topic])} messages, golden {len(golden.scene[topic])}")
     for topic in sorted(set(golden.signals) - set(new.signals)):
         problems.append(f"channel {topic} is missing")
     for topic in sorted(set(new.signals) - set(golden.signals)):

@@ -23,9 +23,11 @@ class LogError(ValueError):
 @dataclass
 class Log:
     """Signals by topic then field (numeric fields as float arrays, strings as lists), log times
-    in ns by topic, metadata records by name, attachments by name."""
+    in ns by topic, metadata records by name, attachments by name; the messages of the
+    Foxglove scene topics (schemas named foxglove.*), which are not flat, as decoded lists."""
 
     signals: dict[str, dict[str, object]] = field(default_factory=dict)
+    scene: dict[str, list[dict]] = field(default_factory=dict)
     log_times: dict[str, np.ndarray] = field(default_factory=dict)
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     attachments: dict[str, bytes] = field(default_factory=dict)
@@ -73,8 +75,11 @@ def read_log(path: str | Path) -> Log:
         raise LogError(f"{path}: cannot be read: {error.strerror or error}") from None
     with stream:
         reader = _open_indexed(path, stream)
-        for _, channel, message in reader.iter_messages(log_time_order=True):
-            rows.setdefault(channel.topic, []).append(orjson.loads(message.data))
+        for schema, channel, message in reader.iter_messages(log_time_order=True):
+            if schema is not None and schema.name.startswith("foxglove."):
+                log.scene.setdefault(channel.topic, []).append(orjson.loads(message.data))
+            else:
+                rows.setdefault(channel.topic, []).append(orjson.loads(message.data))
             times.setdefault(channel.topic, []).append(message.log_time)
         for record in reader.iter_metadata():
             log.metadata[record.name] = dict(record.metadata)
@@ -82,7 +87,7 @@ def read_log(path: str | Path) -> Log:
             log.attachments[attachment.name] = bytes(attachment.data)
     for topic, messages in rows.items():
         log.signals[topic] = _columns(messages)
-        log.log_times[topic] = np.array(times[topic], dtype=np.int64)
+    log.log_times = {topic: np.array(values, dtype=np.int64) for topic, values in times.items()}
     return log
 
 

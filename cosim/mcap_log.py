@@ -47,10 +47,14 @@ class McapLogger:
 
     def __init__(self, path: str | Path, metadata: Mapping[str, Mapping[str, str]] = (),
                  attachments: list[tuple[str, str, bytes]] = (), flush_every_s: float = 1.0,
-                 context: Context | None = None):
+                 context: Context | None = None, extras=()):
+        """extras: producers of more topics (the Foxglove scene), each with `topics`
+        ({topic: (schema name, schema description)}) and `messages(k, t, signals)`, which
+        returns [(topic, message)]."""
         self.path = Path(path)
         self.metadata = dict(metadata)
         self.attachments = list(attachments)
+        self.extras = list(extras)
         self.flush_every_s = flush_every_s
         self.context = context or Context()
         self.channels: dict[str, Channel] = {}
@@ -68,7 +72,18 @@ class McapLogger:
             self._writer.write_metadata(name, dict(data))
         for name, media_type, data in self.attachments:
             self._writer.attach(log_time=0, create_time=0, name=name, media_type=media_type, data=data)
+        self._register_extras()
         self._writer.flush()
+
+    def _register_extras(self) -> None:
+        self._extra_log = {}
+        for extra in self.extras:
+            for topic, (name, description) in extra.topics.items():
+                schema = Schema(name=name, encoding="jsonschema", data=json.dumps(
+                    {"title": name, "description": description, "type": "object"}).encode())
+                channel = Channel(topic, schema=schema, message_encoding="json", context=self.context)
+                self.channels[topic] = channel
+                self._extra_log[topic] = getattr(channel, "base", channel).log
 
     def _register(self, signals) -> None:
         for block in self.execution.blocks:
@@ -85,6 +100,9 @@ class McapLogger:
         time_ns = k * self.step_ns
         for name, log in self._log.items():
             log(encode(signals[name]), log_time=time_ns)
+        for extra in self.extras:
+            for topic, message in extra.messages(k, t, signals):
+                self._extra_log[topic](encode(message), log_time=time_ns)
         if (k + 1) % self.flush_every == 0:
             self._writer.flush()
 

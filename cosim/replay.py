@@ -12,6 +12,7 @@ from cosim.mcap_log import McapLogger
 from cosim.plant import OUTPUTS as PLANT_OUTPUTS
 from cosim.plant import PlantBlock
 from cosim.scenario import Scenario, from_dict
+from cosim.scene import Scene
 from cosim.system import connections, controller_blocks, run, scenario_record
 
 
@@ -57,7 +58,7 @@ def replay_controllers(log_path: Path, out: Path, scenario: Scenario | None = No
     blocks = controller_blocks(scenario)
     plant = LoggedPlant(log, scenario.simulation.step_s)
     metadata = {name: log.metadata[name] for name in ("versions", "fmu") if name in log.metadata}
-    logger = McapLogger(out, {"scenario": scenario_record(scenario), **metadata})
+    logger = McapLogger(out, {"scenario": scenario_record(scenario), **metadata}, extras=[Scene(scenario)])
     execution = Execution([plant, *blocks], [Connection.parse(c) for c in connections(blocks[-1])],
                           step_size=scenario.simulation.step_s, stop_time=scenario.simulation.stop_time_s,
                           observers=[logger])

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import fmpy
+import foxglove
 import numpy as np
 
 from controllers.heol import HeolTracker
@@ -21,6 +22,7 @@ from controllers.sensor import ObstacleSensor
 from cosim.master import Connection, Execution
 from cosim.mcap_log import McapLogger
 from cosim.plant import PlantBlock
+from cosim.scene import Scene
 from cosim.scenario import Heol, Scenario, to_dict
 from fmu_plant.build import cached_fmu, project_version
 
@@ -88,9 +90,30 @@ class RunResult:
     loop_s: float  # the stepping loop alone (Execution.run)
 
 
+class Pacer:
+    """Observer that holds each step back to real time (times `speed`), for a live view."""
+
+    def __init__(self, speed: float = 1.0):
+        self.speed = speed
+
+    def start(self, execution) -> None:
+        self.started = time.monotonic()
+
+    def observe(self, k: int, t: float, signals) -> None:
+        delay = self.started + t / self.speed - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+
+    def stop(self, error) -> None:
+        pass
+
+
 def run(scenario: Scenario, scenario_text: str, log_path: str | Path, fmu: Path | None = None,
-        progress=None) -> RunResult:
-    """Run the scenario and write its log; a failed run still leaves a finished log with the error."""
+        progress=None, live: tuple[str, int] | None = None) -> RunResult:
+    """Run the scenario and write its log; a failed run still leaves a finished log with the error.
+
+    live: (host, port) of a Foxglove WebSocket server that streams the same channels as the
+    log while the run is paced to real time; None: nothing listens."""
     fmi_version = scenario.simulation.fmi_version
     fmu = Path(fmu) if fmu is not None else cached_fmu(fmi_version, log=progress)
     started = time.perf_counter()
@@ -100,15 +123,25 @@ def run(scenario: Scenario, scenario_text: str, log_path: str | Path, fmu: Path 
         log_path, log_metadata(scenario, fmu),
         attachments=[("scenario.toml", "application/toml", scenario_text.encode()),
                      ("modelDescription.xml", "application/xml", _read_member(fmu, "modelDescription.xml"))],
+        extras=[Scene(scenario)],
     )
+    observers = [logger]
+    server = None
+    if live is not None:
+        server = foxglove.start_server(name="dubins-cosim", host=live[0], port=live[1], context=logger.context)
+        observers.append(Pacer())
+        if progress is not None:
+            progress(f"live: Foxglove WebSocket server on ws://{live[0]}:{server.port}")
     execution = Execution([plant, *controllers], [Connection.parse(c) for c in connections(controllers[-1])],
                           step_size=scenario.simulation.step_s, stop_time=scenario.simulation.stop_time_s,
-                          observers=[logger], timing=True)
+                          observers=observers, timing=True)
     loop_started = time.perf_counter()
     try:
         execution.run()
     finally:
         plant.close()
+        if server is not None:
+            server.stop()
     loop_s = time.perf_counter() - loop_started
     per_step = np.sum(list(execution.step_ns.values()), axis=0)
     return RunResult(Path(log_path), per_step, time.perf_counter() - started, loop_s)

@@ -25,7 +25,7 @@ CHANNELS = {
     "/plant": {"t", "u1", "u2", "p_ext", "x", "y", "x_meas", "y_meas", "p"},
     "/sensor": {"t", "x_meas", "y_meas", "n_detected", "detected"},
     "/planner": {"t", "x_meas", "y_meas", "detected", "x_ref", "y_ref", "vx_ref", "vy_ref", "u1_ref", "u2_ref",
-                 "tau", "mode", "obstacle"},
+                 "tau", "mode", "obstacle", "path"},
     "/controller": {"t", "x_meas", "y_meas", "x_ref", "y_ref", "vx_ref", "vy_ref", "u1", "u2", "Fhat_x", "Fhat_y"},
 }
 
@@ -79,7 +79,8 @@ def test_no_nan_or_infinity_tokens_and_schemas_describe_the_messages(heol_log):
         summary = reader.get_summary()
     units = json.loads(next(s for s in summary.schemas.values() if s.name == "dubins.plant").data)
     assert "unit: m/s" in units["properties"]["u1"]["description"]
-    assert summary.statistics.message_count == len(CHANNELS) * 2001
+    per_topic = {summary.channels[i].topic: n for i, n in summary.statistics.channel_message_counts.items()}
+    assert all(per_topic[topic] == 2001 for topic in [*CHANNELS, "/tf"])
     assert all(chunk.compression == "zstd" for chunk in summary.chunk_indexes)
 
 
@@ -149,7 +150,9 @@ def test_a_failing_run_leaves_a_finished_log_with_the_error(tmp_path, fmus):
     with open(path, "rb") as stream:
         reader = make_reader(stream)
         summary = reader.get_summary()  # indexed: the summary section is there
-        assert summary is not None and summary.statistics.message_count == len(CHANNELS) * 500
+        assert summary is not None
+        per_topic = {summary.channels[i].topic: n for i, n in summary.statistics.channel_message_counts.items()}
+        assert all(per_topic[topic] == 500 for topic in [*CHANNELS, "/tf"])
         errors = [m for m in reader.iter_metadata() if m.name == "error"]
     assert len(errors) == 1 and "tracker broke" in errors[0].metadata["message"]
 
@@ -210,8 +213,10 @@ def test_a_run_killed_with_sigkill_loses_at_most_the_last_second(tmp_path, fmus)
     finally:
         process.wait()
     counts = _complete_messages(path)
-    assert len(counts) == len(CHANNELS)  # every channel has messages
-    for times in counts.values():
+    assert len(counts) == len(CHANNELS) + 2  # every channel has messages, /tf and /scene too
+    per_step = [times for times in counts.values() if len(times) > 100]  # all but /scene
+    assert len(per_step) == len(CHANNELS) + 1
+    for times in per_step:
         assert times == [k * 10_000_000 for k in range(len(times))]  # complete and in order
         steps = len(times)
         # step k_hang was never logged; at most one simulated second (100 steps) is lost

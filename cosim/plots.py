@@ -1,0 +1,100 @@
+"""The paper's figures from a log, with matplotlib: x(t), y(t), the (x, y) plane with the
+obstacles and their danger zones, u1 and u2 with their references, and p. References are
+drawn in red dash-dot, as in the paper."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only, no screen
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Circle as CirclePatch  # noqa: E402
+from matplotlib.patches import Polygon as PolygonPatch  # noqa: E402
+
+from controllers.geometry import Circle  # noqa: E402
+from controllers.references import REFERENCES  # noqa: E402
+from cosim.logfile import Log  # noqa: E402
+from cosim.metrics import obstacles_of  # noqa: E402
+
+REFERENCE_STYLE = {"color": "red", "linestyle": "-.", "linewidth": 1.2}
+ZONE_STYLE = {"edgecolor": "blue", "facecolor": "none", "linewidth": 1.2}
+OBSTACLE_STYLE = {"edgecolor": "black", "facecolor": "0.6"}
+FIGURES = ("x", "y", "xy", "u1", "u2", "p")
+
+
+def _time_figure(t, value, label, unit, reference=None, reference_label=None):
+    figure, axes = plt.subplots(figsize=(6.4, 3.6))
+    axes.plot(t, value, color="black", linewidth=1.2, label=label)
+    if reference is not None:
+        axes.plot(t, reference, label=reference_label, **REFERENCE_STYLE)
+    axes.set_xlabel("t [s]")
+    axes.set_ylabel(f"{label} [{unit}]")
+    axes.grid(True, alpha=0.3)
+    axes.legend(loc="best")
+    figure.tight_layout()
+    return figure
+
+
+def _plane(log: Log):
+    plant, planner = log["/plant"], log["/planner"]
+    table = json.loads(log.metadata["scenario"]["reference"])
+    reference = REFERENCES[table.pop("kind")](**table)
+    margin = json.loads(log.metadata["scenario"]["avoidance"])["margin_m"]
+    t = plant["t"]
+    figure, axes = plt.subplots(figsize=(6.4, 4.8))
+    xr, yr = reference.positions(np.linspace(t[0] + planner["tau"][0], t[-1] + planner["tau"][-1], 1000))
+    axes.plot(xr, yr, label="reference", **REFERENCE_STYLE)
+    bypassing = np.array([m != "tracking" for m in planner["mode"]])
+    if bypassing.any():
+        axes.plot(np.where(bypassing, planner["x_ref"], np.nan), np.where(bypassing, planner["y_ref"], np.nan),
+                  color="tab:green", linewidth=1.0, label="bypass / junction")
+    axes.plot(plant["x"], plant["y"], color="black", linewidth=1.2, label="car")
+    axes.plot(plant["x"][0], plant["y"][0], "o", color="black", markersize=4)
+    for obstacle in obstacles_of(log):
+        if isinstance(obstacle, Circle):
+            axes.add_patch(CirclePatch(obstacle.center_m, obstacle.radius_m, **OBSTACLE_STYLE))
+            axes.add_patch(CirclePatch(obstacle.center_m, obstacle.radius_m + margin, **ZONE_STYLE))
+        else:
+            axes.add_patch(PolygonPatch(obstacle.vertices_m, closed=True, **OBSTACLE_STYLE))
+            axes.add_patch(PolygonPatch(obstacle.zone_polygon(margin), closed=True, **ZONE_STYLE))
+    if planner["tau"][0] != 0.0:  # synchronised at start: the point of the reference it chose
+        x0, y0, _, _ = reference(t[0] + planner["tau"][0])
+        axes.plot(x0, y0, "o", color="cyan", markersize=6, label="synchronised point")
+    axes.set_aspect("equal", adjustable="datalim")
+    axes.set_xlabel("x [m]")
+    axes.set_ylabel("y [m]")
+    axes.grid(True, alpha=0.3)
+    axes.legend(loc="best", fontsize="small")
+    figure.tight_layout()
+    return figure
+
+
+def figures(log: Log) -> dict:
+    """The paper's figure set of a run, by name."""
+    plant, planner = log["/plant"], log["/planner"]
+    t = plant["t"]
+    return {
+        "x": _time_figure(t, plant["x"], "x", "m", planner["x_ref"], "x_ref"),
+        "y": _time_figure(t, plant["y"], "y", "m", planner["y_ref"], "y_ref"),
+        "xy": _plane(log),
+        "u1": _time_figure(t, plant["u1"], "u1", "m/s", planner["u1_ref"], "u1_ref"),
+        "u2": _time_figure(t, plant["u2"], "u2", "rad", planner["u2_ref"], "u2_ref"),
+        "p": _time_figure(t, plant["p"], "p", "1"),
+    }
+
+
+def write_figures(log: Log, out_dir: str | Path, dpi: int = 100) -> list[Path]:
+    """Write each figure as out_dir/<name>.png; the paths written."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, figure in figures(log).items():
+        path = out_dir / f"{name}.png"
+        figure.savefig(path, dpi=dpi)
+        plt.close(figure)
+        paths.append(path)
+    return paths

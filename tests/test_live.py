@@ -1,0 +1,91 @@
+"""`cosim run --live`: the run's channels streamed to Foxglove over WebSocket, on loopback."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import os
+import socket
+import subprocess
+import sys
+
+import websockets
+
+from conftest import SCENARIOS
+
+SHORT = (SCENARIOS / "heol_nominal.toml").read_text().replace("stop_time_s = 20.0", "stop_time_s = 3.0")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+async def _listen(port: int, want: int):
+    for _ in range(200):  # the server starts with the run
+        try:
+            connection = await websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"])
+            break
+        except OSError:
+            await asyncio.sleep(0.05)
+    advertised, frames = set(), 0
+    async with connection:
+        async for message in connection:
+            if isinstance(message, str):
+                data = json.loads(message)
+                if data["op"] == "advertise":
+                    advertised |= {c["topic"] for c in data["channels"]}
+                    await connection.send(json.dumps({"op": "subscribe", "subscriptions": [
+                        {"id": c["id"], "channelId": c["id"]} for c in data["channels"]]}))
+            elif message[0] == 1:  # a message data frame
+                frames += 1
+                if frames >= want:
+                    break
+    return advertised, frames
+
+
+def test_a_websocket_client_on_loopback_gets_the_channels_and_messages(tmp_path, fmus):
+    scenario = tmp_path / "short.toml"
+    scenario.write_text(SHORT)
+    port = _free_port()
+    process = subprocess.Popen([sys.executable, "-m", "cosim.cli", "run", str(scenario), "--live", "--live-port",
+                                str(port), "--out", str(tmp_path / "live.mcap")],
+                               env=os.environ.copy(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        advertised, frames = asyncio.run(asyncio.wait_for(_listen(port, want=50), timeout=30))
+    finally:
+        out, err = process.communicate(timeout=60)
+    assert process.returncode == 0, err
+    assert {"/plant", "/sensor", "/planner", "/controller", "/tf", "/scene"} <= advertised
+    assert frames >= 50
+    assert f"ws://127.0.0.1:{port}" in err
+
+
+def test_without_the_option_nothing_listens(tmp_path, fmus, monkeypatch):
+    """Halfway through a run without --live, nothing accepts a connection on the live port."""
+    from cosim import system
+    from cosim.scenario import parse
+
+    refused = []
+
+    class Probe:
+        def start(self, execution):
+            pass
+
+        def observe(self, k, t, signals):
+            if k == 150:
+                with socket.socket() as s:
+                    refused.append(s.connect_ex(("127.0.0.1", 8765)) != 0)
+
+        def stop(self, error):
+            pass
+
+    class LoggerAndProbe(system.McapLogger):
+        def start(self, execution):
+            execution.observers.append(Probe())  # observed from this step on, like the logger
+            super().start(execution)
+
+    monkeypatch.setattr(system, "McapLogger", LoggerAndProbe)
+    system.run(parse(SHORT, "short"), SHORT, tmp_path / "quiet.mcap", fmu=fmus[2])
+    assert refused == [True]

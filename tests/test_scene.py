@@ -1,0 +1,144 @@
+"""The Foxglove scene topics and layout, and the paper's figures."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import tarfile
+
+import jsonschema
+import pytest
+
+from conftest import GOLDEN, ROOT
+
+GOLDEN_HEOL = GOLDEN / "heol_nominal.mcap"
+from scenario_runs import run_scenario
+
+FOXGLOVE_SCHEMAS = "@foxglove/schemas@2.1.0"  # Foxglove's published JSON Schemas, from the npm registry
+TYPES = {"/tf": "FrameTransform", "/scene": "SceneUpdate"}
+
+
+@pytest.fixture(scope="session")
+def foxglove_schemas(tmp_path_factory):
+    """Foxglove's published JSON Schemas of the scene types, fetched with npm."""
+    npm, node = shutil.which("npm"), shutil.which("node")
+    assert npm and node, "this test needs Node.js and npm (apt-get install nodejs npm) to fetch " + FOXGLOVE_SCHEMAS
+    folder = tmp_path_factory.mktemp("foxglove-schemas")
+    packed = subprocess.run([npm, "pack", FOXGLOVE_SCHEMAS, "--silent"], cwd=folder, capture_output=True, text=True)
+    assert packed.returncode == 0, packed.stderr
+    with tarfile.open(folder / packed.stdout.strip().splitlines()[-1]) as archive:
+        archive.extractall(folder, filter="data")
+    names = json.dumps(sorted(set(TYPES.values())))
+    dump = subprocess.run([node, "-e", f"const s = require('./package/jsonschema.js'); "
+                                       f"console.log(JSON.stringify(Object.fromEntries({names}.map(n => [n, s[n]]))))"],
+                          cwd=folder, capture_output=True, text=True, check=True)
+    return json.loads(dump.stdout)
+
+
+@pytest.fixture(scope="module")
+def scene_runs(tmp_path_factory, fmus):
+    folder = tmp_path_factory.mktemp("scene")
+    return {name: run_scenario(folder, name, fmus)[0] for name in ("heol_nominal", "mfpc_perturbed", "sync_on")}
+
+
+@pytest.mark.parametrize("name", ["heol_nominal", "mfpc_perturbed", "sync_on"])
+def test_scene_messages_validate_against_foxglove_schemas(scene_runs, foxglove_schemas, name):
+    log = scene_runs[name]
+    for topic, kind in TYPES.items():
+        validator = jsonschema.Draft202012Validator(foxglove_schemas[kind])
+        assert log.scene[topic], topic
+        for message in log.scene[topic]:
+            validator.validate(message)
+
+
+def test_tf_every_step_scene_only_on_changes(scene_runs):
+    log = scene_runs["heol_nominal"]
+    assert len(log.scene["/tf"]) == 2001
+    assert log.scene["/tf"][1000]["translation"]["x"] == pytest.approx(log["/plant"]["x"][1000])
+    updates = log.scene["/scene"]
+    assert 5 < len(updates) < 60  # the first frame, the detection, the path, the trail each second
+    first = {e["id"] for e in updates[0]["entities"]}
+    assert {"reference", "car", "obstacle-0"} <= first and "zone-0" not in first
+    ids = [e["id"] for u in updates for e in u["entities"]]
+    assert ids.count("reference") == 1 and ids.count("car") == 1  # written once
+    assert ids.count("zone-0") == 1 and ids.count("obstacle-0") == 2  # unseen, then seen
+    assert ids.count("active-path") >= 1
+    assert any(d["id"] == "active-path" for u in updates for d in u["deletions"])  # bypass over
+
+
+def _layout_paths(layout) -> set[str]:
+    """Every message path a panel names (topics and topic.field paths)."""
+    found = set()
+
+    def walk(value):
+        if isinstance(value, dict):
+            for key, item in value.items():
+                if key in ("value", "topic", "topicName", "followTf") and isinstance(item, str):
+                    found.add(item)
+                walk(item)
+        elif isinstance(value, list):
+            for item in value:
+                walk(item)
+
+    walk(layout["configById"])
+    return found
+
+
+def test_every_path_of_the_layout_exists_in_the_logs(scene_runs):
+    layout = json.loads((ROOT / "foxglove" / "layout.json").read_text())
+    log = scene_runs["heol_nominal"]
+    paths = _layout_paths(layout)
+    assert paths, "the layout names no topic"
+    for path in paths:
+        if path == "car":  # a frame, followed by the 3D panel
+            assert log.scene["/tf"][0]["child_frame_id"] == "car"
+            continue
+        topic, _, field = path.partition(".")
+        assert topic in log.signals or topic in log.scene, path
+        if field:
+            assert field in log.signals[topic], path
+    kinds = {key.split("!")[0] for key in layout["configById"]}
+    assert {"3D", "Plot", "StateTransitions"} <= kinds
+
+
+def test_plot_writes_the_figure_set_with_the_obstacle_where_the_scenario_puts_it(tmp_path, scene_runs):
+    from matplotlib.patches import Circle
+
+    from cosim.plots import FIGURES, figures, write_figures
+
+    log = scene_runs["heol_nominal"]
+    paths = write_figures(log, tmp_path / "figures")
+    assert [p.stem for p in paths] == list(FIGURES)
+    assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 5000 for p in paths)
+    plane = figures(log)["xy"].axes[0]
+    circles = [(tuple(p.center), p.radius) for p in plane.patches if isinstance(p, Circle)]
+    assert ((10.0, 0.0), 1.0) in circles and ((10.0, 0.0), 1.5) in circles  # obstacle and danger zone
+    lines = {line.get_label(): line for line in plane.get_lines()}
+    assert lines["reference"].get_linestyle() == "-." and lines["reference"].get_color() == "red"
+
+
+def test_plot_draws_a_polygon_obstacle(tmp_path, fmus):
+    from matplotlib.patches import Polygon
+
+    from cosim.plots import figures
+
+    text = ('[controller]\nkind = "heol"\n[[obstacles]]\nkind = "polygon"\n'
+            'vertices_m = [[9.0, -0.5], [11.0, -1.0], [10.5, 1.0], [9.5, 1.2]]\n')
+    log, _ = run_scenario(tmp_path, "polygon", fmus, text=text)
+    plane = figures(log)["xy"].axes[0]
+    drawn = [p.get_xy()[:-1].round(6).tolist() for p in plane.patches if isinstance(p, Polygon)]
+    assert [[9.0, -0.5], [11.0, -1.0], [10.5, 1.0], [9.5, 1.2]] in drawn
+
+
+def test_plot_cli(tmp_path, scene_runs):
+    from test_cli import cosim
+
+    log = tmp_path / "copy.mcap"
+    import shutil
+
+    shutil.copyfile(GOLDEN_HEOL, log)
+    result = cosim("plot", log, "-o", tmp_path / "out")
+    assert result.returncode == 0, result.stderr
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == sorted(f"{n}.png" for n in
+                                                                          ("x", "y", "xy", "u1", "u2", "p"))
