@@ -24,7 +24,7 @@ from cosim.master import ExecutionError
 from cosim.metrics import compute
 from cosim.scenario import ScenarioError, load
 from cosim.system import run
-from fmu_plant.build import DEFAULT_OUT, BuildError, build_fmus
+from fmu_plant.build import DEFAULT_OUT, BuildError, build_fmus, cached_fmu
 
 DEFAULT_SCENARIO = "heol_track"
 RUNS = Path("runs")
@@ -172,6 +172,57 @@ def command_plot(args) -> int:
     return 0
 
 
+def command_campaign(args) -> int:
+    import time
+
+    from tqdm import tqdm
+
+    from cosim import campaign
+
+    if args.runs < 1:
+        raise UsageError(f"--runs {args.runs}: must be at least 1")
+    if args.workers < 1:
+        raise UsageError(f"--workers {args.workers}: must be at least 1")
+    try:
+        varies = [campaign.Vary.parse(v) for v in args.vary or ()]
+    except ValueError as error:
+        raise UsageError(str(error)) from None
+    path = resolve_scenario(args.scenario)
+    base, _ = load(path)
+    campaign.run_scenario(base, args.seed, 0, varies)  # a bad --vary key fails here, in one line
+    fmu = args.fmu or cached_fmu(base.simulation.fmi_version, log=_progress)
+    out = args.out or RUNS / f"campaign-{base.name}"
+    out.mkdir(parents=True, exist_ok=True)
+    task_list = campaign.tasks(base, args.runs, args.seed, varies, fmu)
+    started = time.perf_counter()
+    with tqdm(total=args.runs, unit="run", desc=base.name, file=sys.stderr, disable=args.quiet) as bar:
+        if args.dask:
+            results = campaign.run_dask(task_list, args.dask, args.workers, bar.update)
+        else:
+            results = campaign.run_local(task_list, args.workers, bar.update)
+    elapsed = time.perf_counter() - started
+    rows, micros = [r for r, _ in results], [m for _, m in results]
+    campaign.write_table(rows, out / "runs.csv")
+    kept = campaign.worst_runs(rows, args.keep_worst)
+    (out / "logs").mkdir(exist_ok=True)
+    for index in kept:
+        scenario, _ = campaign.run_scenario(base, args.seed, index, varies)
+        run(scenario, path.read_text(), out / "logs" / f"run-{index:05d}.mcap", fmu=fmu)
+    data = {"scenario": base.name, "seed": args.seed, "vary": [dataclasses.asdict(v) for v in varies],
+            **campaign.summary(rows, micros), "wall_s": elapsed, "runs_per_s": args.runs / elapsed,
+            "workers": args.workers, "engine": f"dask {args.dask}" if args.dask else "local processes",
+            "kept_logs": [f"logs/run-{i:05d}.mcap" for i in kept]}
+    campaign.write_summary(data, out / "summary.json")
+    print(f"{base.name}: {args.runs} runs in {elapsed:.1f} s ({args.runs / elapsed:.1f} runs/s, "
+          f"{data['engine']}, {args.workers} worker(s))")
+    print(f"  success rate {data['success_rate']:.1%} ({data['collisions']} collisions); "
+          f"worst clearance {data['worst_clearance_m']} m, p5 {data['p5_clearance_m']} m")
+    print(f"  RMS error median {data['median_rms_error_m']:.3f} m, p95 {data['p95_rms_error_m']:.3f} m; "
+          f"controllers {data['ctrl_median_us']:.1f} us/step (median)")
+    print(f"  table {out / 'runs.csv'}, summary {out / 'summary.json'}, {len(kept)} logs kept in {out / 'logs'}")
+    return 0
+
+
 def command_compare(args) -> int:
     return _report(args.new, args.golden, args)
 
@@ -223,6 +274,20 @@ def parser() -> argparse.ArgumentParser:
     plot.add_argument("log", type=Path, metavar="LOG")
     plot.add_argument("-o", "--out", type=Path, help=f"folder (default: {FIGURES}/<log name>)")
     plot.set_defaults(handler=command_plot)
+
+    campaign_ = commands.add_parser("campaign", help="Monte Carlo runs of a scenario over seeds and value ranges")
+    campaign_.add_argument("scenario", help="scenario TOML file, or the name of a bundled one")
+    campaign_.add_argument("--runs", type=int, default=100, help="number of runs (default 100)")
+    campaign_.add_argument("--vary", action="append", metavar="KEY=LOW:HIGH",
+                           help="draw a scenario value uniformly, e.g. obstacles.0.radius_m=0.5:1.5 (repeatable)")
+    campaign_.add_argument("--workers", type=int, default=1, help="local worker processes, or Dask workers (default 1)")
+    campaign_.add_argument("--dask", metavar="ADDRESS", help="run on a Dask scheduler at ADDRESS, or 'local'")
+    campaign_.add_argument("--seed", type=int, default=0, help="campaign seed (default 0)")
+    campaign_.add_argument("--keep-worst", type=int, default=3, help="logs kept for the N worst runs (default 3)")
+    campaign_.add_argument("--out", type=Path, help="folder (default: runs/campaign-<scenario>)")
+    campaign_.add_argument("--fmu", type=Path, help="use this plant FMU instead of the one built from the sources")
+    campaign_.add_argument("--quiet", action="store_true", help="no progress bar")
+    campaign_.set_defaults(handler=command_campaign)
 
     compare_ = commands.add_parser("compare", help="compare a log with a golden log, signal by signal")
     compare_.add_argument("new", type=Path, metavar="NEW")

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any, Mapping
 
 from cosim.fmu import Fmu
@@ -12,28 +11,23 @@ OUTPUTS = {"x": "m", "y": "m", "x_meas": "m", "y_meas": "m", "p": "1"}
 
 
 class PlantBlock:
-    """Simulator block over one FMU instance (FMI 2.0 or 3.0, whichever the file is)."""
+    """Simulator block over one FMU instance (FMI 2.0 or 3.0, whichever the file is). The
+    instance belongs to the caller, who may reuse it for several runs: the block resets it and
+    initializes it with the parameters."""
 
     inputs = INPUTS
     outputs = OUTPUTS
     defaults = {"p_ext": 0.0}
 
-    def __init__(self, fmu_path: str | Path, parameters: Mapping[str, Any], name: str = "plant",
-                 start_time: float = 0.0):
+    def __init__(self, fmu: Fmu, parameters: Mapping[str, Any], name: str = "plant", start_time: float = 0.0):
         self.name = name
-        self.fmu = Fmu(fmu_path, instance_name=name)
-        try:
-            self.fmu.initialize(start_time, dict(parameters))
-            self._io = self.fmu.step_io(INPUTS, OUTPUTS)
-        except BaseException:
-            self.fmu.free()
-            raise
+        self.fmu = fmu
+        fmu.reset()
+        fmu.initialize(start_time, dict(parameters))
+        self._io = fmu.step_io(INPUTS, OUTPUTS)
 
     def read(self, t: float) -> dict[str, float]:
         return dict(zip(OUTPUTS, self._io.read()))
 
     def advance(self, t: float, h: float, inputs: Mapping[str, Any]) -> None:
         self._io.advance([inputs["u1"], inputs["u2"], inputs["p_ext"]], t, h)
-
-    def close(self) -> None:
-        self.fmu.free()

@@ -7,13 +7,12 @@ import json
 from pathlib import Path
 
 from cosim.logfile import Log, read_log
-from cosim.master import Connection, Execution
 from cosim.mcap_log import McapLogger
 from cosim.plant import OUTPUTS as PLANT_OUTPUTS
 from cosim.plant import PlantBlock
 from cosim.scenario import Scenario, from_dict
 from cosim.scene import Scene
-from cosim.system import connections, controller_blocks, run, scenario_record
+from cosim.system import run, scenario_record, system
 
 
 def scenario_of(log: Log, origin: str = "log") -> Scenario:
@@ -55,12 +54,7 @@ def replay_controllers(log_path: Path, out: Path, scenario: Scenario | None = No
     """Feed the logged plant outputs to fresh controller blocks, writing `out` (no FMU)."""
     log = read_log(log_path)
     scenario = scenario or scenario_of(log, str(log_path))
-    blocks = controller_blocks(scenario)
-    plant = LoggedPlant(log, scenario.simulation.step_s)
     metadata = {name: log.metadata[name] for name in ("versions", "fmu") if name in log.metadata}
     logger = McapLogger(out, {"scenario": scenario_record(scenario), **metadata}, extras=[Scene(scenario)])
-    execution = Execution([plant, *blocks], [Connection.parse(c) for c in connections(blocks[-1])],
-                          step_size=scenario.simulation.step_s, stop_time=scenario.simulation.stop_time_s,
-                          observers=[logger])
-    execution.run()
+    system(scenario, LoggedPlant(log, scenario.simulation.step_s), [logger], timing=False).run()
     return out

@@ -19,6 +19,7 @@ from controllers.heol import HeolTracker
 from controllers.mfpc import MfpcTracker
 from controllers.planner import Planner
 from controllers.sensor import ObstacleSensor
+from cosim.fmu import Fmu
 from cosim.master import Connection, Execution
 from cosim.mcap_log import McapLogger
 from cosim.plant import PlantBlock
@@ -108,40 +109,46 @@ class Pacer:
         pass
 
 
+def system(scenario: Scenario, plant, observers=(), timing: bool = True) -> Execution:
+    """The scenario's execution: plant (a simulator block) -> sensor -> planner -> tracker -> plant."""
+    controllers = controller_blocks(scenario)
+    return Execution([plant, *controllers], [Connection.parse(c) for c in connections(controllers[-1])],
+                     step_size=scenario.simulation.step_s, stop_time=scenario.simulation.stop_time_s,
+                     observers=list(observers), timing=timing)
+
+
+def controller_ns(execution: Execution) -> np.ndarray:
+    """The controllers' (sampled blocks') wall time per step, summed over the blocks."""
+    return np.sum(list(execution.step_ns.values()), axis=0)
+
+
 def run(scenario: Scenario, scenario_text: str, log_path: str | Path, fmu: Path | None = None,
         progress=None, live: tuple[str, int] | None = None) -> RunResult:
     """Run the scenario and write its log; a failed run still leaves a finished log with the error.
 
     live: (host, port) of a Foxglove WebSocket server that streams the same channels as the
     log while the run is paced to real time; None: nothing listens."""
-    fmi_version = scenario.simulation.fmi_version
-    fmu = Path(fmu) if fmu is not None else cached_fmu(fmi_version, log=progress)
+    fmu = Path(fmu) if fmu is not None else cached_fmu(scenario.simulation.fmi_version, log=progress)
     started = time.perf_counter()
-    plant = PlantBlock(fmu, plant_parameters(scenario))
-    controllers = controller_blocks(scenario)
     logger = McapLogger(
         log_path, log_metadata(scenario, fmu),
         attachments=[("scenario.toml", "application/toml", scenario_text.encode()),
                      ("modelDescription.xml", "application/xml", _read_member(fmu, "modelDescription.xml"))],
         extras=[Scene(scenario)],
     )
-    observers = [logger]
     server = None
-    if live is not None:
-        server = foxglove.start_server(name="dubins-cosim", host=live[0], port=live[1], context=logger.context)
-        observers.append(Pacer())
-        if progress is not None:
-            progress(f"live: Foxglove WebSocket server on ws://{live[0]}:{server.port}")
-    execution = Execution([plant, *controllers], [Connection.parse(c) for c in connections(controllers[-1])],
-                          step_size=scenario.simulation.step_s, stop_time=scenario.simulation.stop_time_s,
-                          observers=observers, timing=True)
-    loop_started = time.perf_counter()
-    try:
-        execution.run()
-    finally:
-        plant.close()
-        if server is not None:
-            server.stop()
-    loop_s = time.perf_counter() - loop_started
-    per_step = np.sum(list(execution.step_ns.values()), axis=0)
-    return RunResult(Path(log_path), per_step, time.perf_counter() - started, loop_s)
+    with Fmu(fmu, instance_name="plant") as instance:
+        execution = system(scenario, PlantBlock(instance, plant_parameters(scenario)),
+                           [logger] if live is None else [logger, Pacer()])
+        if live is not None:
+            server = foxglove.start_server(name="dubins-cosim", host=live[0], port=live[1], context=logger.context)
+            if progress is not None:
+                progress(f"live: Foxglove WebSocket server on ws://{live[0]}:{server.port}")
+        loop_started = time.perf_counter()
+        try:
+            execution.run()
+        finally:
+            if server is not None:
+                server.stop()
+        loop_s = time.perf_counter() - loop_started
+    return RunResult(Path(log_path), controller_ns(execution), time.perf_counter() - started, loop_s)

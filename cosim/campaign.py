@@ -1,0 +1,232 @@
+"""Monte Carlo campaigns: many runs of one scenario over disturbance and noise seeds and, on
+request, ranges of scenario values; on local worker processes or on a Dask cluster.
+
+Run i draws its seeds and varied values from numpy's generator seeded with
+(campaign seed, i) alone, so the table is the same with 1 or K workers, locally or on Dask.
+Runs keep no log: their metrics come from the signals held in memory. The failed runs and the
+worst ones are run again afterwards, deterministically, with full MCAP logging.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import tempfile
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from cosim.fmu import Fmu
+from cosim.metrics import compute
+from cosim.plant import PlantBlock
+from cosim.recorder import SignalRecorder
+from cosim.scenario import Scenario, ScenarioError, from_dict, to_dict
+from cosim.system import controller_ns, plant_parameters, scenario_record, system
+
+SEED_LIMIT = 2**31 - 1
+
+
+@dataclasses.dataclass(frozen=True)
+class Vary:
+    """A scenario value drawn uniformly in [low, high], named by its path: avoidance.margin_m,
+    obstacles.0.radius_m, obstacles.0.center_m.1, start.x_m ..."""
+
+    key: str
+    low: float
+    high: float
+
+    @classmethod
+    def parse(cls, text: str) -> Vary:
+        key, sep, bounds = text.partition("=")
+        low, colon, high = bounds.partition(":")
+        try:
+            low_value, high_value = float(low), float(high)
+        except ValueError:
+            low_value = high_value = math.nan
+        if not sep or not colon or not key or not (low_value <= high_value):
+            raise ValueError(f"--vary {text!r}: expected KEY=LOW:HIGH with LOW <= HIGH")
+        return cls(key, low_value, high_value)
+
+
+def _set(data, path: list[str], value: float, key: str) -> None:
+    """Set data[path] = value in the plain-data scenario, or say which part does not exist."""
+    node = data
+    for i, part in enumerate(path):
+        last = i == len(path) - 1
+        if isinstance(node, (list, tuple)):
+            if not part.isdigit() or int(part) >= len(node):
+                raise ScenarioError(f"--vary {key}: {'.'.join(path[:i + 1])} does not exist")
+            if last:
+                node[int(part)] = value
+            node = node[int(part)]
+        elif isinstance(node, dict) and part in node:
+            if last:
+                node[part] = value
+            node = node[part]
+        else:
+            raise ScenarioError(f"--vary {key}: {'.'.join(path[:i + 1])} does not exist")
+
+
+def _plain(value):
+    """to_dict's tuples as lists, so that nested values can be set."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
+
+
+def run_scenario(base: Scenario, campaign_seed: int, index: int, varies: list[Vary]) -> tuple[Scenario, dict]:
+    """The scenario of run `index` and the values drawn for it."""
+    rng = np.random.default_rng([campaign_seed, index])
+    drawn = {"disturbance.seed": int(rng.integers(0, SEED_LIMIT)), "noise.seed": int(rng.integers(0, SEED_LIMIT))}
+    for vary in varies:
+        drawn[vary.key] = float(rng.uniform(vary.low, vary.high))
+    data = _plain(to_dict(base))
+    if "start" not in data and "start." in " ".join(drawn):
+        x, y = base.start_position()
+        data["start"] = {"x_m": x, "y_m": y}
+    for key, value in drawn.items():
+        _set(data, key.split("."), value, key)
+    return from_dict(data, f"run {index}"), drawn
+
+
+# -- one run, in whichever process ---------------------------------------------------------
+
+_instances: dict[str, Fmu] = {}  # one FMU instance per process and FMU file, reused run after run
+_files: dict[str, Path] = {}  # FMUs received as bytes, written once per process
+
+
+def _fmu_file(fmu) -> Path:
+    """A path to the FMU: as given, or the bytes written to this process's temporary folder."""
+    if not isinstance(fmu, (bytes, bytearray)):
+        return Path(fmu)
+    digest = hashlib.sha256(fmu).hexdigest()[:16]
+    if digest not in _files:
+        path = Path(tempfile.gettempdir()) / f"dubins-campaign-{os.getpid()}-{digest}.fmu"
+        path.write_bytes(fmu)
+        _files[digest] = path
+    return _files[digest]
+
+
+def simulate(scenario: Scenario, fmu) -> tuple[dict, float]:
+    """Run a scenario with no log: its metrics, and the controllers' median us per step (which,
+    being a wall time, is kept out of the deterministic metrics)."""
+    path = str(_fmu_file(fmu))
+    if path not in _instances:
+        _instances[path] = Fmu(path, instance_name="plant")
+    recorder = SignalRecorder({"scenario": scenario_record(scenario)})
+    execution = system(scenario, PlantBlock(_instances[path], plant_parameters(scenario)), [recorder])
+    execution.run()
+    return compute(recorder.log).as_dict(), float(np.median(controller_ns(execution))) / 1000.0
+
+
+def run_task(task) -> tuple[dict, float]:
+    """One campaign run: (plain-data base scenario, campaign seed, index, varies, FMU path or
+    bytes) -> (its row of the table, the controllers' median us per step)."""
+    base, campaign_seed, index, varies, fmu = task
+    scenario, drawn = run_scenario(from_dict(base), campaign_seed, index, varies)
+    metrics, micros = simulate(scenario, fmu)
+    return {"run": index, **drawn, **metrics}, micros
+
+
+# -- the campaign --------------------------------------------------------------------------
+
+
+def tasks(base: Scenario, runs: int, campaign_seed: int, varies: list[Vary], fmu) -> list:
+    data = _plain(to_dict(base))
+    return [(data, campaign_seed, i, list(varies), fmu) for i in range(runs)]
+
+
+def run_local(task_list: list, workers: int, progress=None) -> list[tuple[dict, float]]:
+    """The runs on `workers` local processes (1: in this process), in run order."""
+    results = []
+    if workers <= 1:
+        for task in task_list:
+            results.append(run_task(task))
+            if progress:
+                progress(1)
+        return results
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        for result in pool.map(run_task, task_list, chunksize=max(1, len(task_list) // (20 * workers))):
+            results.append(result)
+            if progress:
+                progress(1)
+    return results
+
+
+def run_dask(task_list: list, address: str, workers: int, progress=None) -> list[tuple[dict, float]]:
+    """The runs on a dask.distributed cluster (`local`: a LocalCluster of `workers` processes).
+    The FMU travels to the workers as bytes, scattered once."""
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                           dashboard_address=None) if address == "local" else None
+    client = Client(cluster if cluster is not None else address)
+    try:
+        fmu_bytes = Path(task_list[0][4]).read_bytes()
+        shared = client.scatter(fmu_bytes, broadcast=True)
+        futures = client.map(lambda task, fmu: run_task((*task[:4], fmu)), task_list, fmu=shared, pure=False)
+        results = {}
+        for future in as_completed(futures):
+            row, micros = future.result()
+            results[row["run"]] = (row, micros)
+            if progress:
+                progress(1)
+        return [results[i] for i in range(len(task_list))]
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def worst_runs(results: list[dict], count: int) -> list[int]:
+    """The failed runs and the `count` worst by clearance (by max tracking error without obstacles)."""
+    failed = [r["run"] for r in results if r["collision"]]
+    finite = [r for r in results if math.isfinite(r["min_clearance_m"])]
+    if finite:
+        ranked = sorted(finite, key=lambda r: (r["min_clearance_m"], r["run"]))
+    else:
+        ranked = sorted(results, key=lambda r: (-r["max_error_m"], r["run"]))
+    worst = [r["run"] for r in ranked[:count]]
+    return sorted(set(failed) | set(worst))
+
+
+def summary(results: list[dict], micros: list[float]) -> dict:
+    clearance = np.array([r["min_clearance_m"] for r in results])
+    rms = np.array([r["rms_error_m"] for r in results])
+    finite = clearance[np.isfinite(clearance)]
+    return {
+        "runs": len(results),
+        "success_rate": float(np.mean([not r["collision"] for r in results])),
+        "collisions": int(sum(r["collision"] for r in results)),
+        "worst_clearance_m": float(finite.min()) if finite.size else None,
+        "p5_clearance_m": float(np.percentile(finite, 5)) if finite.size else None,
+        "median_clearance_m": float(np.median(finite)) if finite.size else None,
+        "median_rms_error_m": float(np.median(rms)),
+        "p95_rms_error_m": float(np.percentile(rms, 95)),
+        "worst_max_error_m": float(max(r["max_error_m"] for r in results)),
+        "ctrl_median_us": float(np.median(micros)),
+    }
+
+
+def write_table(results: list[dict], path: Path) -> None:
+    with open(path, "w", newline="") as stream:
+        writer = csv.DictWriter(stream, fieldnames=list(results[0]))
+        writer.writeheader()
+        for row in results:
+            writer.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
+
+
+def read_table(path: Path) -> list[dict]:
+    with open(path, newline="") as stream:
+        return list(csv.DictReader(stream))
+
+
+def write_summary(data: dict, path: Path) -> None:
+    path.write_text(json.dumps(data, indent=2) + "\n")

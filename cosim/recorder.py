@@ -1,0 +1,36 @@
+"""An observer that keeps every signal of a run in memory, as a Log: metrics without a file."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cosim.logfile import Log
+
+
+class SignalRecorder:
+    """Records each block's signals at every step; `log` is the run as read_log would give it
+    (signals and log times; metadata as given)."""
+
+    def __init__(self, metadata: dict[str, dict[str, str]]):
+        self.log = Log(metadata=dict(metadata))
+        self._rows: dict[str, list[list]] = {}
+        self._names: dict[str, list[str]] = {}
+
+    def start(self, execution) -> None:
+        self.step_ns = round(execution.step_size * 1e9)
+        self._rows = {block.name: [] for block in execution.blocks}
+
+    def observe(self, k: int, t: float, signals) -> None:
+        if k == 0:
+            self._names = {name: list(record) for name, record in signals.items()}
+        for name, rows in self._rows.items():
+            rows.append(list(signals[name].values()))
+
+    def stop(self, error: str | None) -> None:
+        for name, rows in self._rows.items():
+            columns = {}
+            for i, field in enumerate(self._names.get(name, [])):
+                values = [row[i] for row in rows]
+                columns[field] = values if any(isinstance(v, str) for v in values) else np.array(values, dtype=float)
+            self.log.signals[f"/{name}"] = columns
+            self.log.log_times[f"/{name}"] = np.arange(len(rows), dtype=np.int64) * self.step_ns
