@@ -16,12 +16,35 @@ import tempfile
 import time
 from pathlib import Path
 
-from cosim.fmu import Fmu
-from cosim.plant import INPUTS, OUTPUTS
-from cosim.scenario import load
-from cosim.system import plant_parameters, run
 from cosim.cli import resolve_scenario
+from cosim.fmu import Fmu
+from cosim.plant import INPUTS, OUTPUTS, PlantBlock
+from cosim.scenario import load
+from cosim.system import plant_parameters, run, system
 from fmu_plant.build import cached_fmu
+
+
+class Frozen:
+    """A sampled block that repeats its first outputs: the master's cost without the controller's."""
+
+    def __init__(self, block):
+        self.block, self.name, self.inputs, self.outputs, self.first = block, block.name, block.inputs, block.outputs, None
+
+    def step(self, k, t, inputs):
+        if self.first is None:
+            self.first = dict(self.block.step(k, t, inputs))
+        return self.first
+
+
+def unlogged_loop_s(fmu_path: Path, scenario, frozen: bool) -> float:
+    """The closed loop without any observer; with frozen controllers, the FMU and the master only."""
+    with Fmu(fmu_path) as fmu:
+        execution = system(scenario, PlantBlock(fmu, plant_parameters(scenario)), [], timing=True)
+        if frozen:
+            execution.sampled = [Frozen(b) for b in execution.sampled]
+        start = time.perf_counter()
+        execution.run()
+        return time.perf_counter() - start
 
 
 def bare_loop_s(fmu_path: Path, parameters: dict, n_steps: int, h: float) -> float:
@@ -50,18 +73,24 @@ def main() -> None:
     scenario, text = load(resolve_scenario(args.scenario))
     fmu = cached_fmu(args.fmi)
     n, h = scenario.n_steps, scenario.simulation.step_s
-    bare, closed = [], []
+    bare, closed, frozen, unlogged = [], [], [], []
     with tempfile.TemporaryDirectory() as folder:
         for _ in range(args.repeat):
             bare.append(bare_loop_s(fmu, plant_parameters(scenario), n, h))
             closed.append(run(scenario, text, Path(folder) / "bench.mcap", fmu=fmu).loop_s)
+            frozen.append(unlogged_loop_s(fmu, scenario, frozen=True))
+            unlogged.append(unlogged_loop_s(fmu, scenario, frozen=False))
     # the fastest of the interleaved repeats: the least disturbed by the rest of the machine
     bare_us = min(bare) / n * 1e6
     closed_us = min(closed) / n * 1e6
     print(f"FMI {args.fmi}, {n} steps, fastest of {args.repeat} interleaved runs "
           f"(medians: bare {statistics.median(bare) / n * 1e6:.1f}, closed {statistics.median(closed) / n * 1e6:.1f} us/step)")
+    frozen_us, unlogged_us = min(frozen) / n * 1e6, min(unlogged) / n * 1e6
     print(f"bare fmpy loop         {bare_us:8.1f} us/step")
-    print(f"closed loop + logging  {closed_us:8.1f} us/step")
+    print(f"closed loop + logging  {closed_us:8.1f} us/step, of which:")
+    print(f"  FMU calls + master   {frozen_us:8.1f} us/step (controllers frozen, no logging)")
+    print(f"  controllers          {unlogged_us - frozen_us:8.1f} us/step (sensor, planner, tracker)")
+    print(f"  logging              {closed_us - unlogged_us:8.1f} us/step (MCAP: signals and scene)")
     print(f"ratio {closed_us / bare_us:.2f}")
 
 

@@ -187,8 +187,9 @@ class Planner:
         for _ in range(len(self.zones)):
             hull = convex_hull([p for i in cluster for p in self.zones[i]])
             entry, exit_ = self._crossing(hull, r_now) or (r_now, r_now)
-            r_a = max(r_now, entry - self.lead / self._speed(entry))
-            r_b = exit_ + self.lead / self._speed(exit_)
+            # at least one sample outside the zone on each side, even with no lead
+            r_a = max(r_now, entry - max(self.lead / self._speed(entry), self.ts))
+            r_b = exit_ + max(self.lead / self._speed(exit_), self.ts)
             a = start_point if start_point is not None else self._position(r_a)
             if polygon_distance(a, hull) <= 0.0:  # seen too late: leave from the car's position
                 a = position

@@ -114,21 +114,22 @@ def _fmu_file(fmu) -> Path:
     return _files[digest]
 
 
-def simulate(scenario: Scenario, fmu) -> tuple[dict, float]:
-    """Run a scenario with no log: its metrics, and the controllers' median us per step (which,
-    being a wall time, is kept out of the deterministic metrics)."""
+def simulate(scenario: Scenario, fmu) -> tuple[dict, dict]:
+    """Run a scenario with no log: its metrics, and the controllers' median and mean us per step
+    (wall times: kept out of the deterministic metrics)."""
     path = str(_fmu_file(fmu))
     if path not in _instances:
         _instances[path] = Fmu(path, instance_name="plant")
     recorder = SignalRecorder({"scenario": scenario_record(scenario)})
     execution = system(scenario, PlantBlock(_instances[path], plant_parameters(scenario)), [recorder])
     execution.run()
-    return compute(recorder.log).as_dict(), float(np.median(controller_ns(execution))) / 1000.0
+    micros = controller_ns(execution) / 1000.0
+    return compute(recorder.log).as_dict(), {"median": float(np.median(micros)), "mean": float(np.mean(micros))}
 
 
-def run_task(task) -> tuple[dict, float]:
+def run_task(task) -> tuple[dict, dict]:
     """One campaign run: (plain-data base scenario, campaign seed, index, varies, FMU path or
-    bytes) -> (its row of the table, the controllers' median us per step)."""
+    bytes) -> (its row of the table, the controllers' median and mean us per step)."""
     base, campaign_seed, index, varies, fmu = task
     scenario, drawn = run_scenario(from_dict(base), campaign_seed, index, varies)
     metrics, micros = simulate(scenario, fmu)
@@ -143,7 +144,7 @@ def tasks(base: Scenario, runs: int, campaign_seed: int, varies: list[Vary], fmu
     return [(data, campaign_seed, i, list(varies), fmu) for i in range(runs)]
 
 
-def run_local(task_list: list, workers: int, progress=None) -> list[tuple[dict, float]]:
+def run_local(task_list: list, workers: int, progress=None) -> list[tuple[dict, dict]]:
     """The runs on `workers` local processes (1: in this process), in run order."""
     results = []
     if workers <= 1:
@@ -160,7 +161,7 @@ def run_local(task_list: list, workers: int, progress=None) -> list[tuple[dict, 
     return results
 
 
-def run_dask(task_list: list, address: str, workers: int, progress=None) -> list[tuple[dict, float]]:
+def run_dask(task_list: list, address: str, workers: int, progress=None) -> list[tuple[dict, dict]]:
     """The runs on a dask.distributed cluster (`local`: a LocalCluster of `workers` processes).
     The FMU travels to the workers as bytes, scattered once."""
     from dask.distributed import Client, LocalCluster, as_completed
@@ -197,7 +198,7 @@ def worst_runs(results: list[dict], count: int) -> list[int]:
     return sorted(set(failed) | set(worst))
 
 
-def summary(results: list[dict], micros: list[float]) -> dict:
+def summary(results: list[dict], micros: list[dict]) -> dict:
     clearance = np.array([r["min_clearance_m"] for r in results])
     rms = np.array([r["rms_error_m"] for r in results])
     finite = clearance[np.isfinite(clearance)]
@@ -211,7 +212,8 @@ def summary(results: list[dict], micros: list[float]) -> dict:
         "median_rms_error_m": float(np.median(rms)),
         "p95_rms_error_m": float(np.percentile(rms, 95)),
         "worst_max_error_m": float(max(r["max_error_m"] for r in results)),
-        "ctrl_median_us": float(np.median(micros)),
+        "ctrl_median_us": float(np.median([m["median"] for m in micros])),
+        "ctrl_mean_us": float(np.mean([m["mean"] for m in micros])),
     }
 
 

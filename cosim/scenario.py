@@ -69,6 +69,28 @@ class Mfpc:
 
 
 @dataclass(frozen=True)
+class PurePursuit:
+    """Baseline: head for the active reference lookahead_s ahead."""
+
+    kind: Literal["pure_pursuit"] = "pure_pursuit"
+    lookahead_s: float = field(default=0.5, metadata=POSITIVE)
+
+
+@dataclass(frozen=True)
+class Nmpc:
+    """Baseline: nonlinear MPC (CasADi, IPOPT) over horizon_steps stages of stage_s, the
+    detected obstacles as constraints, solved every solve_every_steps steps."""
+
+    kind: Literal["nmpc"] = "nmpc"
+    horizon_steps: int = field(default=15, metadata={"min": 1})
+    stage_s: float = field(default=0.1, metadata=POSITIVE)
+    weight_speed: float = field(default=0.1, metadata=NON_NEGATIVE)
+    weight_turn: float = field(default=0.5, metadata=NON_NEGATIVE)
+    u1_max_m_per_s: float = field(default=5.0, metadata=POSITIVE)
+    solve_every_steps: int = field(default=5, metadata={"min": 1})
+
+
+@dataclass(frozen=True)
 class Disturbance:
     """The crosswind mismatch p: uniform in [-amplitude, amplitude], a new value every hold_s."""
 
@@ -105,7 +127,7 @@ class Synchronisation:
 
 
 Reference = Union[tuple(REFERENCES.values())]
-Controller = Union[Heol, Mfpc]
+Controller = Union[Heol, Mfpc, PurePursuit, Nmpc]
 Obstacle = Union[Circle, Polygon]
 
 
@@ -137,7 +159,7 @@ class Scenario:
 # The variants of a union table, by the value of its `kind` key.
 KINDS = {
     "reference": REFERENCES,
-    "controller": {"heol": Heol, "mfpc": Mfpc},
+    "controller": {"heol": Heol, "mfpc": Mfpc, "pure_pursuit": PurePursuit, "nmpc": Nmpc},
     "obstacles": {"circle": Circle, "polygon": Polygon},  # with kind fields of their own
 }
 

@@ -17,6 +17,8 @@ import numpy as np
 
 from controllers.heol import HeolTracker
 from controllers.mfpc import MfpcTracker
+from controllers.nmpc import Nmpc
+from controllers.pure_pursuit import PurePursuit
 from controllers.planner import Planner
 from controllers.sensor import ObstacleSensor
 from cosim.fmu import Fmu
@@ -24,7 +26,8 @@ from cosim.master import Connection, Execution
 from cosim.mcap_log import McapLogger
 from cosim.plant import PlantBlock
 from cosim.scene import Scene
-from cosim.scenario import Heol, Scenario, to_dict
+from cosim.scenario import Heol, Mfpc, Scenario, to_dict
+from cosim.scenario import PurePursuit as PurePursuitSettings
 from fmu_plant.build import cached_fmu, project_version
 
 def connections(tracker) -> list[str]:
@@ -32,7 +35,7 @@ def connections(tracker) -> list[str]:
     lines = [f"plant.{signal} -> {block}.{signal}" for block in ("sensor", "planner") for signal in ("x_meas", "y_meas")]
     lines.append("sensor.detected -> planner.detected")
     for signal in tracker.inputs:
-        source = "plant" if signal in PlantBlock.outputs else "planner"
+        source = "plant" if signal in PlantBlock.outputs else "sensor" if signal in ObstacleSensor.outputs else "planner"
         lines.append(f"{source}.{signal} -> {tracker.name}.{signal}")
     lines += [f"{tracker.name}.u1 -> plant.u1", f"{tracker.name}.u2 -> plant.u2"]
     return lines
@@ -48,13 +51,18 @@ def controller_blocks(scenario: Scenario) -> list:
     """The sensor, the planner and the tracker of the scenario: pure blocks, fresh state."""
     ts = scenario.simulation.step_s
     c, avoidance, sync = scenario.controller, scenario.avoidance, scenario.synchronisation
+    side = "shorter"
     if isinstance(c, Heol):
         tracker = HeolTracker(c.gain_x_per_s, c.gain_y_per_s, c.window_s, ts)
-        side = "shorter"
-    else:
+    elif isinstance(c, Mfpc):
         tracker = MfpcTracker(c.alpha_x, c.alpha_y, c.horizon_s, c.weight_q, c.weight_r, c.window_s,
                               c.u2_limit_rad, ts)
         side = "right"  # the u2 constraint: MFPC always passes on the right (ALGORITHMS.md 3)
+    elif isinstance(c, PurePursuitSettings):
+        tracker = PurePursuit(c.lookahead_s)
+    else:
+        tracker = Nmpc(c.horizon_steps, c.stage_s, c.weight_speed, c.weight_turn, c.u1_max_m_per_s,
+                       avoidance.margin_m, c.solve_every_steps)
     sensor = ObstacleSensor(scenario.obstacles, avoidance.sensing_range_m)
     planner = Planner(scenario.reference, ts, margin_m=avoidance.margin_m, side=side, lead_m=avoidance.lead_m,
                       sync_enabled=sync.enabled, sync_threshold_m=sync.threshold_m, sync_window_s=sync.window_s)

@@ -126,6 +126,15 @@ PLACES = {
 }
 
 
+def test_a_bypass_with_no_lead_leaves_and_rejoins_just_outside_the_zone(tmp_path, fmus):
+    from cosim.scenario import Avoidance
+
+    log, metrics = run_scenario(tmp_path, "heol_nominal", fmus, label="no-lead",
+                                avoidance=Avoidance(sensing_range_m=4.0, margin_m=0.5, lead_m=0.0))
+    assert not metrics.collision and metrics.min_clearance_m > 0.4
+    assert {"bypass_left", "bypass_right"} & set(log["/planner"]["mode"])
+
+
 @pytest.mark.parametrize("place", PLACES)
 @pytest.mark.parametrize("controller", ["heol", "mfpc"])
 def test_obstacles_elsewhere_are_handled(tmp_path, fmus, place, controller):

@@ -1,0 +1,78 @@
+"""Campaigns: reproducible tables on 1 or 2 local workers and on a Dask LocalCluster; kept logs."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from conftest import SCENARIOS
+from cosim.campaign import Vary, read_table, run_scenario
+from cosim.logfile import read_log
+from cosim.metrics import compute
+from cosim.scenario import load
+from test_cli import cosim
+
+ARGS = ["--runs", "6", "--seed", "7", "--vary", "obstacles.0.radius_m=0.8:1.2", "--vary", "avoidance.margin_m=0.4:0.6",
+        "--keep-worst", "2", "--quiet"]
+
+
+@pytest.fixture(scope="module")
+def campaigns(tmp_path_factory, fmus):
+    folder = tmp_path_factory.mktemp("campaigns")
+    outs = {}
+    for label, engine in (("one", ["--workers", "1"]), ("two", ["--workers", "2"]),
+                          ("dask", ["--workers", "2", "--dask", "local"])):
+        outs[label] = folder / label
+        result = cosim("campaign", SCENARIOS / "heol_perturbed.toml", *ARGS, *engine, "--out", outs[label])
+        assert result.returncode == 0, result.stderr[-2000:]
+    return outs
+
+
+def test_the_same_table_with_1_worker_2_workers_and_dask(campaigns):
+    tables = {label: (out / "runs.csv").read_text() for label, out in campaigns.items()}
+    assert tables["one"] == tables["two"] == tables["dask"]
+    rows = read_table(campaigns["one"] / "runs.csv")
+    assert [int(r["run"]) for r in rows] == list(range(6))
+    assert len({r["noise.seed"] for r in rows}) == 6  # each run its own seeds
+    assert all(0.8 <= float(r["obstacles.0.radius_m"]) <= 1.2 for r in rows)
+
+
+def test_the_kept_logs_are_the_failed_and_worst_runs_and_replay_to_the_same_metrics(campaigns):
+    out = campaigns["one"]
+    rows = read_table(out / "runs.csv")
+    summary = json.loads((out / "summary.json").read_text())
+    worst = sorted(rows, key=lambda r: float(r["min_clearance_m"]))[:2]
+    failed = [r for r in rows if r["collision"] == "True"]
+    expected = sorted({int(r["run"]) for r in worst + failed})
+    assert summary["kept_logs"] == [f"logs/run-{i:05d}.mcap" for i in expected]
+    assert sorted(p.name for p in (out / "logs").iterdir()) == [f"run-{i:05d}.mcap" for i in expected]
+    for index in expected:
+        metrics = compute(read_log(out / "logs" / f"run-{index:05d}.mcap")).as_dict()
+        row = next(r for r in rows if int(r["run"]) == index)
+        for key, value in metrics.items():
+            assert row[key] == (repr(value) if isinstance(value, float) else str(value)), key
+    assert summary["runs"] == 6 and 0.0 <= summary["success_rate"] <= 1.0
+    assert summary["worst_clearance_m"] == min(float(r["min_clearance_m"]) for r in rows)
+
+
+def test_run_values_depend_on_the_campaign_seed_and_index_only():
+    base, _ = load(SCENARIOS / "heol_perturbed.toml")
+    varies = [Vary.parse("obstacles.0.center_m.1=-0.5:0.5")]
+    a, drawn_a = run_scenario(base, 3, 11, varies)
+    b, drawn_b = run_scenario(base, 3, 11, varies)
+    c, drawn_c = run_scenario(base, 3, 12, varies)
+    assert a == b and drawn_a == drawn_b and drawn_a != drawn_c
+    assert a.obstacles[0].center_m[1] == drawn_a["obstacles.0.center_m.1"]
+    assert a.disturbance.seed == drawn_a["disturbance.seed"] and a.noise.seed == drawn_a["noise.seed"]
+
+
+@pytest.mark.parametrize("arguments, message", [
+    (["--vary", "avoidance.margin_m=0.6:0.4"], "LOW <= HIGH"),
+    (["--vary", "obstacles.3.radius_m=1:2"], "obstacles.3 does not exist"),
+    (["--vary", "avoidance.margin_m=-2:-1"], "must be >= 0"),
+    (["--runs", "0"], "--runs 0"),
+])
+def test_bad_campaign_arguments_are_one_line_errors(tmp_path, arguments, message):
+    result = cosim("campaign", SCENARIOS / "heol_perturbed.toml", *arguments, "--out", tmp_path / "c")
+    assert result.returncode == 2 and message in result.stderr and "Traceback" not in result.stderr
