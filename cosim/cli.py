@@ -7,21 +7,22 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import importlib.resources
+import json
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
 from fmpy import read_model_description
 
-from cosim.fmu import FmuError
 from cosim.compare import DEFAULT_ATOL, DEFAULT_RTOL, compare, format_report, parse_tolerances
+from cosim.fmu import FmuError
 from cosim.logfile import LogError, read_log, recover
-from cosim.plots import write_figures
-from cosim.replay import replay_controllers, replay_full
 from cosim.master import ExecutionError
 from cosim.metrics import compute
+from cosim.plots import write_figures
+from cosim.replay import replay_controllers, replay_full
 from cosim.scenario import ScenarioError, load
 from cosim.system import run
 from fmu_plant.build import DEFAULT_OUT, BuildError, build_fmus, cached_fmu
@@ -29,6 +30,7 @@ from fmu_plant.build import DEFAULT_OUT, BuildError, build_fmus, cached_fmu
 DEFAULT_SCENARIO = "heol_track"
 RUNS = Path("runs")
 FIGURES = RUNS / "figures"
+FMU_HELP = "use this plant FMU instead of the one built from the sources"
 
 
 class UsageError(ValueError):
@@ -121,9 +123,13 @@ def _run_one(path: Path, args, out: Path | None) -> tuple[str, str]:
     return row, str(result.log_path)
 
 
-def command_run(args) -> int:
+def _check_fmu(args) -> None:
     if args.fmu is not None and not args.fmu.is_file():
         raise UsageError(f"--fmu {args.fmu}: no such file")
+
+
+def command_run(args) -> int:
+    _check_fmu(args)
     if args.all:
         if args.scenario is not None or args.out is not None:
             raise UsageError("--all runs every bundled scenario: give no SCENARIO and no --out")
@@ -173,12 +179,11 @@ def command_plot(args) -> int:
 
 
 def command_campaign(args) -> int:
-    import time
-
     from tqdm import tqdm
 
     from cosim import campaign
 
+    _check_fmu(args)
     if args.runs < 1:
         raise UsageError(f"--runs {args.runs}: must be at least 1")
     if args.workers < 1:
@@ -228,6 +233,7 @@ def command_compare(args) -> int:
 
 
 def command_replay(args) -> int:
+    _check_fmu(args)
     read_log(args.log)  # a truncated or unreadable log fails here, with its one-line message
     scenario = load(args.scenario)[0] if args.scenario else None
     out = args.out or RUNS / f"{args.log.stem}.replay.mcap"
@@ -258,7 +264,7 @@ def parser() -> argparse.ArgumentParser:
     run_.add_argument("--all", action="store_true", help="run every bundled scenario (scenarios/)")
     run_.add_argument("--fmi", type=int, choices=(2, 3), help="FMI version of the plant FMU (default: the scenario's)")
     run_.add_argument("--out", type=Path, help="log file (default: runs/<scenario>.mcap)")
-    run_.add_argument("--fmu", type=Path, help="use this plant FMU instead of the one built from the sources")
+    run_.add_argument("--fmu", type=Path, help=FMU_HELP)
     run_.add_argument("--live", action="store_true",
                       help="stream the run to Foxglove over WebSocket, paced to real time (default: nothing listens)")
     run_.add_argument("--live-host", default="127.0.0.1", help="address the live server binds (default: 127.0.0.1)")
@@ -285,7 +291,7 @@ def parser() -> argparse.ArgumentParser:
     campaign_.add_argument("--seed", type=int, default=0, help="campaign seed (default 0)")
     campaign_.add_argument("--keep-worst", type=int, default=3, help="logs kept for the N worst runs (default 3)")
     campaign_.add_argument("--out", type=Path, help="folder (default: runs/campaign-<scenario>)")
-    campaign_.add_argument("--fmu", type=Path, help="use this plant FMU instead of the one built from the sources")
+    campaign_.add_argument("--fmu", type=Path, help=FMU_HELP)
     campaign_.add_argument("--quiet", action="store_true", help="no progress bar")
     campaign_.set_defaults(handler=command_campaign)
 
@@ -301,7 +307,7 @@ def parser() -> argparse.ArgumentParser:
                         help="feed the logged plant outputs to fresh controller blocks, with no FMU")
     replay.add_argument("--scenario", type=Path, help="use this scenario instead of the one in the log")
     replay.add_argument("--out", type=Path, help="the replayed log (default: runs/<log>.replay.mcap)")
-    replay.add_argument("--fmu", type=Path, help="use this plant FMU instead of the one built from the sources")
+    replay.add_argument("--fmu", type=Path, help=FMU_HELP)
     _tolerance_options(replay)
     replay.set_defaults(handler=command_replay)
 

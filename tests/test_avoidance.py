@@ -16,7 +16,6 @@ from controllers.geometry import (
     segment_crosses,
 )
 from controllers.planner import Planner
-from controllers.references import Sinusoid
 from controllers.sensor import ObstacleSensor
 from scenario_runs import run_scenario
 
