@@ -10,6 +10,7 @@ from conftest import SCENARIOS
 from cosim.campaign import Vary, read_table, run_scenario
 from cosim.logfile import read_log
 from cosim.metrics import compute
+from cosim.replay import replay_full
 from cosim.scenario import load
 from test_cli import cosim
 
@@ -19,19 +20,29 @@ ARGS = ["--runs", "6", "--seed", "7", "--vary", "obstacles.0.radius_m=0.8:1.2", 
 
 @pytest.fixture(scope="module")
 def campaigns(tmp_path_factory, fmus):
+    """The same campaign on 1 and 2 local workers, on a 2-worker Dask LocalCluster given by its
+    scheduler address, and with `--dask local`."""
+    from dask.distributed import LocalCluster
+
     folder = tmp_path_factory.mktemp("campaigns")
     outs = {}
-    for label, engine in (("one", ["--workers", "1"]), ("two", ["--workers", "2"]),
-                          ("dask", ["--workers", "2", "--dask", "local"])):
-        outs[label] = folder / label
-        result = cosim("campaign", SCENARIOS / "heol_perturbed.toml", *ARGS, *engine, "--out", outs[label])
-        assert result.returncode == 0, result.stderr[-2000:]
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster:
+        engines = (("one", ["--workers", "1"]), ("two", ["--workers", "2"]),
+                   ("dask", ["--workers", "2", "--dask", cluster.scheduler_address]),
+                   ("dask-local", ["--workers", "2", "--dask", "local"]))
+        for label, engine in engines:
+            outs[label] = folder / label
+            result = cosim("campaign", SCENARIOS / "heol_perturbed.toml", *ARGS, *engine, "--out", outs[label])
+            assert result.returncode == 0, result.stderr[-2000:]
     return outs
 
 
 def test_the_same_table_with_1_worker_2_workers_and_dask(campaigns):
     tables = {label: (out / "runs.csv").read_text() for label, out in campaigns.items()}
-    assert tables["one"] == tables["two"] == tables["dask"]
+    assert tables["one"] == tables["two"] == tables["dask"] == tables["dask-local"]
+    summary = json.loads((campaigns["dask"] / "summary.json").read_text())
+    assert summary["engine"].startswith("dask tcp://127.0.0.1:")
     rows = read_table(campaigns["one"] / "runs.csv")
     assert [int(r["run"]) for r in rows] == list(range(6))
     assert len({r["noise.seed"] for r in rows}) == 6  # each run its own seeds
@@ -48,10 +59,12 @@ def test_the_kept_logs_are_the_failed_and_worst_runs_and_replay_to_the_same_metr
     assert summary["kept_logs"] == [f"logs/run-{i:05d}.mcap" for i in expected]
     assert sorted(p.name for p in (out / "logs").iterdir()) == [f"run-{i:05d}.mcap" for i in expected]
     for index in expected:
-        metrics = compute(read_log(out / "logs" / f"run-{index:05d}.mcap")).as_dict()
+        kept = out / "logs" / f"run-{index:05d}.mcap"
+        replayed = replay_full(kept, out / f"replayed-{index}.mcap")
         row = next(r for r in rows if int(r["run"]) == index)
-        for key, value in metrics.items():
-            assert row[key] == (repr(value) if isinstance(value, float) else str(value)), key
+        for path in (kept, replayed):
+            for key, value in compute(read_log(path)).as_dict().items():
+                assert row[key] == (repr(value) if isinstance(value, float) else str(value)), key
     assert summary["runs"] == 6 and 0.0 <= summary["success_rate"] <= 1.0
     assert summary["worst_clearance_m"] == min(float(r["min_clearance_m"]) for r in rows)
 
