@@ -101,7 +101,10 @@ def _row(name: str, fmi: int, metrics: dict, controller_ns=None) -> str:
     cells = [f"{name:<16}", f"{fmi:>3}"]
     for header, key, form in COLUMNS:
         value = metrics[key]
-        text = "yes" if value is True else "no" if value is False else form.format(value)
+        if isinstance(value, bool):
+            text = "yes" if value else "no"
+        else:
+            text = form.format(value) if np.isfinite(value) else "-"  # no bypass, or no obstacle
         cells.append(f"{text:>{max(len(header), 6)}}")
     if controller_ns is not None:
         micros = np.asarray(controller_ns) / 1000.0
@@ -327,6 +330,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except (ExecutionError, FmuError, BuildError) as error:
         print(f"cosim: {error}", file=sys.stderr)
+        return 1
+    except OSError as error:  # a file that cannot be written, a port in use, ...
+        print(f"cosim: {error.strerror or error}: {error.filename or ''}".rstrip(": "), file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print("cosim: interrupted", file=sys.stderr)
