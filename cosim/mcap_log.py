@@ -41,6 +41,15 @@ def channel_schema(block, record: Mapping[str, Any]) -> dict:
             "required": list(properties), "additionalProperties": False}
 
 
+def _log_bytes(channel: Channel):
+    """log(data, log_time) for encoded messages: the SDK's underlying channel when it has one
+    (Channel.log checks the message type and takes log_time by keyword, at twice the cost)."""
+    base = getattr(channel, "base", None)
+    if base is not None:
+        return base.log
+    return lambda data, log_time: channel.log(data, log_time=log_time)
+
+
 class McapLogger:
     """Observer that writes the run to an MCAP file: foxglove-sdk's writer, zstd level 1 (the
     fastest), single-threaded so that the same run gives the same bytes."""
@@ -83,7 +92,7 @@ class McapLogger:
                     {"title": name, "description": description, "type": "object"}).encode())
                 channel = Channel(topic, schema=schema, message_encoding="json", context=self.context)
                 self.channels[topic] = channel
-                self._extra_log[topic] = getattr(channel, "base", channel).log
+                self._extra_log[topic] = _log_bytes(channel)
 
     def _register(self, signals) -> None:
         for block in self.execution.blocks:
@@ -91,18 +100,18 @@ class McapLogger:
                             data=json.dumps(channel_schema(block, signals[block.name])).encode())
             channel = Channel(f"/{block.name}", schema=schema, message_encoding="json", context=self.context)
             self.channels[block.name] = channel
-            # channel.base.log takes bytes directly, without Channel.log's checks of the message type
-            self._log[block.name] = getattr(channel, "base", channel).log
+            self._log[block.name] = _log_bytes(channel)
 
     def observe(self, k: int, t: float, signals) -> None:
         if k == 0:
             self._register(signals)
         time_ns = k * self.step_ns
+        dumps, option = orjson.dumps, orjson.OPT_SERIALIZE_NUMPY  # encode(), inlined on this hot path
         for name, log in self._log.items():
-            log(encode(signals[name]), log_time=time_ns)
+            log(dumps(signals[name], option=option), time_ns)  # (message, log time): positional is cheaper
         for extra in self.extras:
             for topic, message in extra.messages(k, t, signals):
-                self._extra_log[topic](encode(message), log_time=time_ns)
+                self._extra_log[topic](dumps(message, option=option), time_ns)
         if (k + 1) % self.flush_every == 0:
             self._writer.flush()
 

@@ -95,6 +95,7 @@ class Scene:
         self._rotation = {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
         self._tf = {"timestamp": self._time, "parent_frame_id": WORLD, "child_frame_id": CAR,
                     "translation": self._translation, "rotation": self._rotation}
+        self._tf_only = [("/tf", self._tf)]
 
     def _first(self, ns: int) -> list[dict]:
         times = np.linspace(0.0, self.stop_time * 1.25, 500)
@@ -113,25 +114,27 @@ class Scene:
         self._time["sec"], self._time["nsec"] = divmod(ns, 1_000_000_000)
         self._translation["x"], self._translation["y"] = x, y
         self._rotation["z"], self._rotation["w"] = math.sin(heading / 2), math.cos(heading / 2)
-        out = [("/tf", self._tf)]
+        if k % 5 == 0:
+            self._trail.append((x, y))
+        sensor, planner = signals.get("sensor"), signals.get("planner")
+        seen = sensor is not None and sensor["n_detected"] > self._seen
+        path = planner is not None and planner["path"] != self._path
+        if k > 0 and not seen and not path and (k + 1) % self.trail_every:
+            return self._tf_only  # the common step: only the car moved
         entities, deletions = (self._first(ns) if k == 0 else []), []
-        sensor = signals.get("sensor")
-        if sensor is not None and sensor["n_detected"] > self._seen:
+        if seen:
             for item in json.loads(sensor["detected"])[self._seen:]:
                 entities += _obstacle_entities(item["id"], obstacle_from_dict(item), self.margin, ns, seen=True)
             self._seen = int(sensor["n_detected"])
-        planner = signals.get("planner")
-        if planner is not None and planner["path"] != self._path:
+        if path:
             self._path = planner["path"]
             points = json.loads(self._path)
             if points:
                 entities.append(_entity("active-path", ns, lines=[_line(points, GREEN, 0.06, z=0.01)]))
             else:
                 deletions.append({"timestamp": _time(ns), "type": 0, "id": "active-path"})
-        if k % 5 == 0:
-            self._trail.append((x, y))
         if (k + 1) % self.trail_every == 0:
             entities.append(_entity("trail", ns, lines=[_line(self._trail, TRAIL, 0.03, z=0.02)]))
         if entities or deletions:
-            out.append(("/scene", {"deletions": deletions, "entities": entities}))
-        return out
+            return [*self._tf_only, ("/scene", {"deletions": deletions, "entities": entities})]
+        return self._tf_only
