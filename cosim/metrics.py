@@ -87,8 +87,3 @@ def compute(log: Log) -> Metrics:
         max_abs_u2_rad=float(np.max(np.abs(u2))),
         max_abs_du2_rad_per_s=float(np.max(np.abs(np.angle(np.exp(1j * np.diff(u2))))) / ts),
     )
-
-
-def tracking_summary(log: Log) -> dict[str, float]:
-    error = tracking_error(log)[log["/plant"]["t"] >= SETTLING_S - 1e-9]
-    return {"rms_error_m": float(np.sqrt(np.mean(error**2))), "max_error_m": float(np.max(error))}

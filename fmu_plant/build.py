@@ -151,11 +151,13 @@ def cache_root() -> Path:
 
 
 def source_key() -> str:
-    """A digest of everything the FMUs are built from: sources, layers and the project version."""
-    digest = hashlib.sha256(project_version().encode())
+    """A digest of everything the FMUs are built from: the C sources, the model descriptions'
+    generator, this build step, the project and fmpy versions."""
+    digest = hashlib.sha256(f"{project_version()} fmpy {fmpy.__version__}".encode())
     for path in sorted(C_SOURCES.glob("*.[ch]")):
         digest.update(path.name.encode() + path.read_bytes())
-    digest.update(Path(__file__).with_name("model_description.py").read_bytes())
+    for name in ("model_description.py", "build.py"):
+        digest.update(Path(__file__).with_name(name).read_bytes())
     return digest.hexdigest()[:16]
 
 

@@ -110,14 +110,14 @@ def test_fmi2_and_fmi3_give_the_same_values(tmp_path, fmus, heol_log):
 def test_heol_tracks_r1_under_noise_within_the_predicted_rms(heol_log):
     """For p = 0 the loop is linear in the flat outputs, so the RMS error that 0.1 m of noise
     causes follows from the impulse response of the discrete loop (README, "HEOL tracking")."""
-    from cosim.metrics import tracking_summary
+    from cosim.metrics import compute
     from heol_noise import predicted_rms_error
 
-    summary = tracking_summary(read_log(heol_log))
+    metrics = compute(read_log(heol_log))
     predicted = predicted_rms_error(gain_per_s=2.0, window_s=0.5, ts=0.01, noise_std_m=0.1)
-    assert 0.7 * predicted < summary["rms_error_m"] < 1.3 * predicted
-    assert summary["rms_error_m"] < 0.04
-    assert summary["max_error_m"] < 0.12
+    assert 0.7 * predicted < metrics.rms_error_m < 1.3 * predicted
+    assert metrics.rms_error_m < 0.04
+    assert metrics.max_error_m < 0.12
 
 
 def test_a_failing_run_leaves_a_finished_log_with_the_error(tmp_path, fmus):
