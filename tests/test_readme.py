@@ -22,3 +22,13 @@ def test_ci_runs_the_readme_test_command():
     test_command = [c for c in _setup_commands() if "pytest" in c]
     assert len(test_command) == 1
     assert test_command[0] in (ROOT / ".ci" / "run").read_text()
+
+
+def test_the_readme_example_scenario_is_valid():
+    from cosim.scenario import parse
+
+    text = (ROOT / "README.md").read_text()
+    example = text.split("### Scenario files", 1)[1].split("```toml", 1)[1].split("```", 1)[0]
+    scenario = parse(example, "README example")
+    assert scenario.name == "my_case" and len(scenario.obstacles) == 2
+    assert scenario.start is not None and scenario.controller.kind == "heol"
