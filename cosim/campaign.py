@@ -25,8 +25,8 @@ from cosim.fmu import Fmu
 from cosim.metrics import compute
 from cosim.plant import PlantBlock
 from cosim.recorder import SignalRecorder
-from cosim.scenario import Scenario, ScenarioError, from_dict, to_dict
-from cosim.system import controller_ns, plant_parameters, scenario_record, system
+from cosim.scenario import Scenario, ScenarioError, from_dict, to_dict, to_record
+from cosim.system import controller_ns, plant_parameters, system
 
 SEED_LIMIT = 2**31 - 1
 
@@ -120,7 +120,7 @@ def simulate(scenario: Scenario, fmu) -> tuple[dict, dict]:
     path = str(_fmu_file(fmu))
     if path not in _instances:
         _instances[path] = Fmu(path, instance_name="plant")
-    recorder = SignalRecorder({"scenario": scenario_record(scenario)})
+    recorder = SignalRecorder({"scenario": to_record(scenario)})
     execution = system(scenario, PlantBlock(_instances[path], plant_parameters(scenario)), [recorder])
     execution.run()
     micros = controller_ns(execution) / 1000.0

@@ -23,7 +23,7 @@ from cosim.master import ExecutionError
 from cosim.metrics import compute
 from cosim.plots import write_figures
 from cosim.replay import replay_controllers, replay_full
-from cosim.scenario import ScenarioError, load
+from cosim.scenario import ScenarioError, from_record, load
 from cosim.system import run
 from fmu_plant.build import DEFAULT_OUT, BuildError, build_fmus, cached_fmu
 
@@ -150,9 +150,9 @@ def command_metrics(args) -> int:
     logs = [(path, read_log(path)) for path in args.logs]
     print(_header(with_timing=False) + "  log")
     for path, log in logs:
-        name = json.loads(log.metadata["scenario"]["name"])
+        scenario = from_record(log.metadata["scenario"], str(path))
         fmi = int(float(log.metadata["versions"]["fmi"]))
-        print(f"{_row(name, fmi, compute(log).as_dict())}  {path}")
+        print(f"{_row(scenario.name, fmi, compute(log).as_dict())}  {path}")
     return 0
 
 

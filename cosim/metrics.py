@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from controllers.geometry import obstacle_from_dict
-from controllers.references import REFERENCES
 from cosim.logfile import Log
+from cosim.scenario import from_record
 
 SETTLING_S = 2.0  # tracking errors are taken over t >= 2 s
 
@@ -34,14 +32,12 @@ class Metrics:
         return asdict(self)
 
 
-def obstacles_of(log: Log) -> list:
-    return [obstacle_from_dict(o) for o in json.loads(log.metadata["scenario"]["obstacles"])]
 
 
-def clearance(log: Log) -> np.ndarray:
+def clearance(log: Log, obstacles) -> np.ndarray:
     """Distance from the true position to the nearest obstacle boundary at each step (inf: none)."""
     plant = log["/plant"]
-    distances = [np.array([o.distance((x, y)) for x, y in zip(plant["x"], plant["y"])]) for o in obstacles_of(log)]
+    distances = [np.array([o.distance((x, y)) for x, y in zip(plant["x"], plant["y"])]) for o in obstacles]
     return np.min(distances, axis=0) if distances else np.full(plant["x"].shape, np.inf)
 
 
@@ -62,10 +58,10 @@ def compute(log: Log) -> Metrics:
     settled = t >= SETTLING_S - 1e-9
     error = tracking_error(log)
     tracking = np.array([m == "tracking" for m in planner["mode"]])
-    gap = clearance(log)
-    margin = json.loads(log.metadata["scenario"]["avoidance"])["margin_m"]
-    reference_table = json.loads(log.metadata["scenario"]["reference"])
-    reference = REFERENCES[reference_table.pop("kind")](**reference_table)
+    scenario = from_record(log.metadata["scenario"])
+    gap = clearance(log, scenario.obstacles)
+    margin = scenario.avoidance.margin_m
+    reference = scenario.reference
     r_first, r_last = t[0] + planner["tau"][0], t[-1] + planner["tau"][-1]
     times = np.linspace(r_first, r_last, max(2, len(t)))
     xr, yr = reference.positions(times)

@@ -4,7 +4,6 @@ drawn in red dash-dot, as in the paper."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import matplotlib
@@ -16,9 +15,8 @@ from matplotlib.patches import Circle as CirclePatch  # noqa: E402
 from matplotlib.patches import Polygon as PolygonPatch  # noqa: E402
 
 from controllers.geometry import Circle  # noqa: E402
-from controllers.references import REFERENCES  # noqa: E402
 from cosim.logfile import Log  # noqa: E402
-from cosim.metrics import obstacles_of  # noqa: E402
+from cosim.scenario import from_record  # noqa: E402
 
 REFERENCE_STYLE = {"color": "red", "linestyle": "-.", "linewidth": 1.2}
 ZONE_STYLE = {"edgecolor": "blue", "facecolor": "none", "linewidth": 1.2}
@@ -41,9 +39,8 @@ def _time_figure(t, value, label, unit, reference=None, reference_label=None):
 
 def _plane(log: Log):
     plant, planner = log["/plant"], log["/planner"]
-    table = json.loads(log.metadata["scenario"]["reference"])
-    reference = REFERENCES[table.pop("kind")](**table)
-    margin = json.loads(log.metadata["scenario"]["avoidance"])["margin_m"]
+    scenario = from_record(log.metadata["scenario"])
+    reference, margin = scenario.reference, scenario.avoidance.margin_m
     t = plant["t"]
     figure, axes = plt.subplots(figsize=(6.4, 4.8))
     xr, yr = reference.positions(np.linspace(t[0] + planner["tau"][0], t[-1] + planner["tau"][-1], 1000))
@@ -54,7 +51,7 @@ def _plane(log: Log):
                   color="tab:green", linewidth=1.0, label="bypass / junction")
     axes.plot(plant["x"], plant["y"], color="black", linewidth=1.2, label="car")
     axes.plot(plant["x"][0], plant["y"][0], "o", color="black", markersize=4)
-    for obstacle in obstacles_of(log):
+    for obstacle in scenario.obstacles:
         if isinstance(obstacle, Circle):
             axes.add_patch(CirclePatch(obstacle.center_m, obstacle.radius_m, **OBSTACLE_STYLE))
             axes.add_patch(CirclePatch(obstacle.center_m, obstacle.radius_m + margin, **ZONE_STYLE))

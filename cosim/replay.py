@@ -3,22 +3,15 @@ controller blocks (no FMU), each compared with the log."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from cosim.logfile import Log, read_log
 from cosim.mcap_log import McapLogger
 from cosim.plant import OUTPUTS as PLANT_OUTPUTS
 from cosim.plant import PlantBlock
-from cosim.scenario import Scenario, from_dict
+from cosim.scenario import Scenario, from_record, to_record
 from cosim.scene import Scene
-from cosim.system import run, scenario_record, system
-
-
-def scenario_of(log: Log, origin: str = "log") -> Scenario:
-    """The resolved scenario a log was run with (its `scenario` metadata record)."""
-    data = {key: json.loads(value) for key, value in log.metadata["scenario"].items()}
-    return from_dict(data, f"{origin} (scenario record)")
+from cosim.system import run, system
 
 
 class LoggedPlant:
@@ -44,7 +37,7 @@ class LoggedPlant:
 def replay_full(log_path: Path, out: Path, scenario: Scenario | None = None, fmu: Path | None = None) -> Path:
     """Run the scenario embedded in the log (or `scenario`) again, writing `out`."""
     log = read_log(log_path)
-    scenario = scenario or scenario_of(log, str(log_path))
+    scenario = scenario or from_record(log.metadata["scenario"], str(log_path))
     text = log.attachments.get("scenario.toml", b"").decode()
     run(scenario, text, out, fmu=fmu)
     return out
@@ -53,8 +46,8 @@ def replay_full(log_path: Path, out: Path, scenario: Scenario | None = None, fmu
 def replay_controllers(log_path: Path, out: Path, scenario: Scenario | None = None) -> Path:
     """Feed the logged plant outputs to fresh controller blocks, writing `out` (no FMU)."""
     log = read_log(log_path)
-    scenario = scenario or scenario_of(log, str(log_path))
+    scenario = scenario or from_record(log.metadata["scenario"], str(log_path))
     metadata = {name: log.metadata[name] for name in ("versions", "fmu") if name in log.metadata}
-    logger = McapLogger(out, {"scenario": scenario_record(scenario), **metadata}, extras=[Scene(scenario)])
+    logger = McapLogger(out, {"scenario": to_record(scenario), **metadata}, extras=[Scene(scenario)])
     system(scenario, LoggedPlant(log, scenario.simulation.step_s), [logger], timing=False).run()
     return out

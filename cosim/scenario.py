@@ -8,6 +8,7 @@ names the key and the problem.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import tomllib
 import types
@@ -325,6 +326,16 @@ def load(path: str | Path) -> tuple[Scenario, str]:
     except (OSError, UnicodeDecodeError) as error:
         raise ScenarioError(f"{path}: cannot be read: {error}") from None
     return parse(text, str(path)), text
+
+
+def to_record(scenario: Scenario) -> dict[str, str]:
+    """The resolved scenario as a log's `scenario` metadata record: one JSON value per table."""
+    return {key: json.dumps(value) for key, value in to_dict(scenario).items()}
+
+
+def from_record(record: dict[str, str], origin: str = "log") -> Scenario:
+    """The scenario a log was run with, from its `scenario` metadata record (to_record's inverse)."""
+    return from_dict({key: json.loads(value) for key, value in record.items()}, f"{origin} (scenario record)")
 
 
 def kind_of(part) -> str:

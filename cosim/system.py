@@ -26,7 +26,7 @@ from cosim.master import Connection, Execution
 from cosim.mcap_log import McapLogger
 from cosim.plant import PlantBlock
 from cosim.scene import Scene
-from cosim.scenario import Heol, Mfpc, Scenario, to_dict
+from cosim.scenario import Heol, Mfpc, Scenario, to_record
 from cosim.scenario import PurePursuit as PurePursuitSettings
 from fmu_plant.build import cached_fmu, project_version
 
@@ -74,11 +74,6 @@ def _read_member(fmu: Path, name: str) -> bytes | None:
         return archive.read(name) if name in archive.namelist() else None
 
 
-def scenario_record(scenario: Scenario) -> dict[str, str]:
-    """The resolved scenario as a metadata record: one JSON value per table."""
-    return {key: json.dumps(value) for key, value in to_dict(scenario).items()}
-
-
 def log_metadata(scenario: Scenario, fmu: Path) -> dict[str, dict[str, str]]:
     """The `scenario` (resolved, one JSON value per table), `versions` and `fmu` records of a log."""
     md = fmpy.read_model_description(str(fmu))
@@ -88,14 +83,13 @@ def log_metadata(scenario: Scenario, fmu: Path) -> dict[str, dict[str, str]]:
                 "compiler": build.get("compiler", "unknown"), "cmake": build.get("cmake", "unknown")}
     identity = {"file": fmu.name, "sha256": hashlib.sha256(fmu.read_bytes()).hexdigest(),
                 "instantiation_token": md.guid, "fmi_version": md.fmiVersion}
-    return {"scenario": scenario_record(scenario), "versions": versions, "fmu": identity}
+    return {"scenario": to_record(scenario), "versions": versions, "fmu": identity}
 
 
 @dataclass
 class RunResult:
     log_path: Path
     controller_ns: np.ndarray  # planner + tracker wall time per step
-    wall_s: float  # the whole run, set-up included
     loop_s: float  # the stepping loop alone (Execution.run)
 
 
@@ -137,7 +131,6 @@ def run(scenario: Scenario, scenario_text: str, log_path: str | Path, fmu: Path 
     live: (host, port) of a Foxglove WebSocket server that streams the same channels as the
     log while the run is paced to real time; None: nothing listens."""
     fmu = Path(fmu) if fmu is not None else cached_fmu(scenario.simulation.fmi_version, log=progress)
-    started = time.perf_counter()
     logger = McapLogger(
         log_path, log_metadata(scenario, fmu),
         attachments=[("scenario.toml", "application/toml", scenario_text.encode()),
@@ -159,4 +152,4 @@ def run(scenario: Scenario, scenario_text: str, log_path: str | Path, fmu: Path 
             if server is not None:
                 server.stop()
         loop_s = time.perf_counter() - loop_started
-    return RunResult(Path(log_path), controller_ns(execution), time.perf_counter() - started, loop_s)
+    return RunResult(Path(log_path), controller_ns(execution), loop_s)
