@@ -91,6 +91,7 @@ def main() -> None:
     print(f"  FMU calls + master   {frozen_us:8.1f} us/step (controllers frozen, no logging)")
     print(f"  controllers          {unlogged_us - frozen_us:8.1f} us/step (sensor, planner, tracker)")
     print(f"  logging              {closed_us - unlogged_us:8.1f} us/step (MCAP: signals and scene)")
+    print(f"without logging, the closed loop alone is {unlogged_us / bare_us:.2f} times the bare loop")
     print(f"ratio {closed_us / bare_us:.2f}")
 
 
