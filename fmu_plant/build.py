@@ -30,9 +30,12 @@ from fmu_plant.model_description import (
     HEADERS,
     MODEL_IDENTIFIER,
     MODEL_SOURCES,
+    TOKEN_HEADER,
+    documentation_html,
     fmi2_model_description,
     fmi3_build_description,
     fmi3_model_description,
+    token_header,
 )
 
 DEFAULT_OUT = Path("build") / "fmu"
@@ -61,12 +64,15 @@ def _layer_source(fmi_version: int) -> str:
 
 
 def _write_unzipped(fmi_version: int, unzipdir: Path) -> None:
-    """modelDescription.xml and sources/ of one FMU, before compilation."""
+    """modelDescription.xml, documentation/index.html and sources/ of one FMU, before compilation."""
     version = project_version()
     sources = unzipdir / "sources"
     sources.mkdir(parents=True)
     for name in (*MODEL_SOURCES, *HEADERS, _layer_source(fmi_version)):
         shutil.copyfile(C_SOURCES / name, sources / name)
+    (sources / TOKEN_HEADER).write_bytes(token_header())
+    (unzipdir / "documentation").mkdir()
+    (unzipdir / "documentation" / "index.html").write_bytes(documentation_html(version))
     if fmi_version == 2:
         description = fmi2_model_description(version)
     else:
@@ -90,8 +96,9 @@ def _compile(unzipdir: Path, build_dir: Path) -> None:
     options = {}
     if sys.platform.startswith("linux"):
         # fmpy's CMake project does not link the math library; an importer that has not
-        # loaded libm itself would otherwise fail to load the FMU.
-        options["CMAKE_SHARED_LINKER_FLAGS:STRING"] = "-lm"
+        # loaded libm itself would otherwise fail to load the FMU. The standard libraries go
+        # after the object files on the link line, where --as-needed keeps them.
+        options["CMAKE_C_STANDARD_LIBRARIES:STRING"] = "-lm"
     create_cmake_settings(unzipdir, build_dir, configuration="Release", all_warnings=True, cmake_options=options)
     source_dir = Path(fmpy.__file__).parent / "c-code"
     _run([cmake, "-S", source_dir.as_posix(), "-B", build_dir.as_posix()], "CMake configure")
@@ -107,7 +114,6 @@ def _record_compiler(build_dir: Path, unzipdir: Path) -> None:
         version = re.search(r'set\(CMAKE_C_COMPILER_VERSION "([^"]*)"\)', text)
         info["compiler"] = " ".join(m.group(1) for m in (identity, version) if m)
         info["cmake"] = found.parent.name
-    (unzipdir / "documentation").mkdir(exist_ok=True)
     (unzipdir / "documentation" / "build.json").write_text(json.dumps(info, indent=2) + "\n")
 
 

@@ -13,7 +13,7 @@ import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
-from fmu_plant.model_description import C_SOURCES, VARIABLES
+from fmu_plant.model_description import C_SOURCES, TOKEN_HEADER, VARIABLES, token_header
 from plant_runs import run
 
 FMI_HEADERS = Path(fmpy.__file__).parent / "c-code"
@@ -99,8 +99,9 @@ def test_c_sources_compile_without_any_warning(layer, tmp_path):
                 "-Wdouble-promotion", "-Wstrict-prototypes", "-Wmissing-prototypes", "-Wcast-qual", "-Wformat=2",
                 "-Wundef", "-Werror"]
     sources = [str(C_SOURCES / name) for name in ("model.c", "instance.c", layer)]
+    (tmp_path / TOKEN_HEADER).write_bytes(token_header())
     result = subprocess.run(
-        [compiler, *warnings, "-isystem", str(FMI_HEADERS), "-fPIC", "-shared", "-o", str(tmp_path / "plant.so"),
+        [compiler, *warnings, "-isystem", str(FMI_HEADERS), "-I", str(tmp_path), "-fPIC", "-shared", "-o", str(tmp_path / "plant.so"),
          *sources, "-lm"],
         capture_output=True, text=True,
     )

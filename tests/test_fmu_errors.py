@@ -173,7 +173,7 @@ def test_null_instance_is_an_error_not_a_crash(fmu):
     [
         (b"garbage!" * 4, ("not a DubinsPlant state",)),
         (b"DUBS" + (7).to_bytes(4, "little") + bytes(100), ("format version 7",)),
-        (b"DUBS" + (1).to_bytes(4, "little") + bytes(10), ("bytes",)),
+        (b"DUBS" + (2).to_bytes(4, "little") + bytes(10), ("bytes",)),
     ],
     ids=["garbage", "future-version", "truncated"],
 )
@@ -185,8 +185,16 @@ def test_serialized_state_with_non_finite_values_is_refused(running):
     state = running.get_state()
     blob = bytearray(running.serialize_state(state))
     running.free_state(state)
-    blob[8:16] = (0x7FF8000000000000).to_bytes(8, "little")  # x0 := NaN
+    blob[12:20] = (0x7FF8000000000000).to_bytes(8, "little")  # x0 := NaN
     _fails(lambda: running.deserialize_state(bytes(blob)), "x0", "not finite")
+
+
+def test_serialized_state_with_an_unknown_mode_is_refused(running):
+    state = running.get_state()
+    blob = bytearray(running.serialize_state(state))
+    running.free_state(state)
+    blob[8:12] = (16).to_bytes(4, "little")  # the error mode is no mode of a state
+    _fails(lambda: running.deserialize_state(bytes(blob)), "mode 16")
 
 
 def test_wrong_instantiation_token(fmu_path):

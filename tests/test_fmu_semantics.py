@@ -176,7 +176,7 @@ def test_serialized_state_restores_in_a_fresh_process(fmu_path, tmp_path):
         blob = fmu.serialize_state(state)
         fmu.free_state(state)
         expected = _run_between(fmu, 500, 1000)
-    assert blob[:4] == b"DUBS" and int.from_bytes(blob[4:8], "little") == 1
+    assert blob[:4] == b"DUBS" and int.from_bytes(blob[4:8], "little") == 2
     (tmp_path / "state.bin").write_bytes(blob)
     script = textwrap.dedent(
         f"""

@@ -22,9 +22,8 @@ const char *fmi2GetVersion(void) { return fmi2Version; }
 
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
                                const fmi2String categories[]) {
-    (void)nCategories;
-    (void)categories;
-    return (fmi2Status)instance_set_debug_logging(INSTANCE, loggingOn);
+    return (fmi2Status)instance_set_debug_logging(INSTANCE, "fmi2SetDebugLogging", loggingOn,
+                                                 nCategories, categories);
 }
 
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,

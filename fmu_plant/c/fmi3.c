@@ -33,9 +33,8 @@ const char *fmi3GetVersion(void) { return fmi3Version; }
 
 fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories,
                                const fmi3String categories[]) {
-    (void)nCategories;
-    (void)categories;
-    return (fmi3Status)instance_set_debug_logging(INSTANCE, loggingOn);
+    return (fmi3Status)instance_set_debug_logging(INSTANCE, "fmi3SetDebugLogging", loggingOn,
+                                                 nCategories, categories);
 }
 
 /* Log that an interface other than co-simulation was asked for. */

@@ -3,10 +3,16 @@
  */
 #include "instance.h"
 
+#include "instantiation_token.h"
+
 #include <math.h>
+#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+
+#define CATEGORY_ERRORS "logStatusError"
+#define CATEGORY_EVENTS "logEvents"
 
 static const char *mode_name(Mode mode) {
     switch (mode) {
@@ -19,12 +25,12 @@ static const char *mode_name(Mode mode) {
     return "unknown";
 }
 
-static void emit(const Instance *instance, Status status, const char *function, const char *text) {
+static void emit(const Instance *instance, Status status, const char *category,
+                 const char *function, const char *text) {
     char message[DUBINS_MESSAGE_LENGTH + 64];
     if (instance->emit != NULL && instance->logger != NULL) {
         snprintf(message, sizeof(message), "%s: %s", function, text);
-        instance->emit(instance, status, status == STATUS_OK ? "logStatusOK" : "logStatusError",
-                       message);
+        instance->emit(instance, status, category, message);
     }
 }
 
@@ -33,8 +39,28 @@ Status instance_error(Instance *instance, const char *function, const char *mess
         return STATUS_ERROR;
     }
     instance->mode = MODE_ERROR;
-    emit(instance, STATUS_ERROR, function, message);
+    if (instance->log_errors) {
+        emit(instance, STATUS_ERROR, CATEGORY_ERRORS, function, message);
+    }
     return STATUS_ERROR;
+}
+
+#if defined(__GNUC__)
+static void log_event(const Instance *instance, const char *function, const char *format, ...)
+    __attribute__((format(printf, 3, 4)));
+#endif
+
+/* An informative message, in category logEvents: only while it is switched on. */
+static void log_event(const Instance *instance, const char *function, const char *format, ...) {
+    char message[DUBINS_MESSAGE_LENGTH];
+    va_list args;
+    if (!instance->log_events) {
+        return;
+    }
+    va_start(args, format);
+    vsnprintf(message, sizeof(message), format, args);
+    va_end(args);
+    emit(instance, STATUS_OK, CATEGORY_EVENTS, function, message);
 }
 
 Status instance_check(Instance *instance, const char *function, unsigned modes) {
@@ -85,6 +111,7 @@ Instance *instance_create(const char *function, const char *name, const char *to
     probe.emit = emit_function;
     probe.environment = environment;
     probe.logger = logger;
+    probe.log_errors = 1;
     if (name == NULL || name[0] == '\0') {
         instance_error(&probe, function, "instanceName is missing");
         return NULL;
@@ -106,7 +133,8 @@ Instance *instance_create(const char *function, const char *name, const char *to
         return NULL;
     }
     strcpy(instance->name, name);
-    instance->logging_on = logging_on;
+    instance->log_errors = 1;
+    instance->log_events = logging_on != 0;
     instance->emit = emit_function;
     instance->environment = environment;
     instance->logger = logger;
@@ -122,11 +150,38 @@ void instance_free(Instance *instance) {
     }
 }
 
-Status instance_set_debug_logging(Instance *instance, int logging_on) {
-    if (instance == NULL) {
+Status instance_set_debug_logging(Instance *instance, const char *function, int logging_on,
+                                  size_t n_categories, const char *const categories[]) {
+    char message[DUBINS_MESSAGE_LENGTH];
+    size_t i;
+    int errors, events;
+    if (instance_check(instance, function, ANY_MODE) != STATUS_OK) {
         return STATUS_ERROR;
     }
-    instance->logging_on = logging_on;
+    if (n_categories == 0) { /* all debug messages; errors are no debug messages */
+        instance->log_events = logging_on != 0;
+        return STATUS_OK;
+    }
+    if (categories == NULL) {
+        return instance_error(instance, function, "argument categories is a null pointer");
+    }
+    errors = instance->log_errors;
+    events = instance->log_events;
+    for (i = 0; i < n_categories; i++) {
+        if (categories[i] != NULL && strcmp(categories[i], CATEGORY_ERRORS) == 0) {
+            errors = logging_on != 0;
+        } else if (categories[i] != NULL && strcmp(categories[i], CATEGORY_EVENTS) == 0) {
+            events = logging_on != 0;
+        } else {
+            snprintf(message, sizeof(message),
+                     "unknown log category \"%s\" (this FMU has " CATEGORY_ERRORS
+                     " and " CATEGORY_EVENTS ")",
+                     categories[i] != NULL ? categories[i] : "(null)");
+            return instance_error(instance, function, message);
+        }
+    }
+    instance->log_errors = errors;
+    instance->log_events = events;
     return STATUS_OK;
 }
 
@@ -149,15 +204,19 @@ Status instance_enter_initialization(Instance *instance, const char *function) {
     }
     dubins_start(&instance->model, instance->model.start_time);
     instance->mode = MODE_INITIALIZATION;
+    log_event(instance, function, "initialization from t = %g s", instance->model.start_time);
     return STATUS_OK;
 }
 
+/* The state is the start state that the parameters set in initialization
+ * define, or the FMU state that the host set during initialization. */
 Status instance_exit_initialization(Instance *instance, const char *function) {
     if (instance_check(instance, function, MODE_INITIALIZATION) != STATUS_OK) {
         return STATUS_ERROR;
     }
-    dubins_start(&instance->model, instance->model.start_time);
     instance->mode = MODE_STEP;
+    log_event(instance, function, "step mode at t = %g s, x = %g m, y = %g m",
+              instance->model.time, instance->model.x, instance->model.y);
     return STATUS_OK;
 }
 
@@ -166,6 +225,7 @@ Status instance_terminate(Instance *instance, const char *function) {
         return STATUS_ERROR;
     }
     instance->mode = MODE_TERMINATED;
+    log_event(instance, function, "terminated at t = %g s", instance->model.time);
     return STATUS_OK;
 }
 
@@ -175,19 +235,14 @@ Status instance_reset(Instance *instance, const char *function) {
     }
     dubins_set_defaults(&instance->model);
     instance->mode = MODE_INSTANTIATED;
+    log_event(instance, function, "reset to the defaults");
     return STATUS_OK;
 }
 
-/* Parameters are settable before the end of initialization; the start state
- * follows them (x(start) = x0, y(start) = y0). */
+/* Parameters are settable before the end of initialization; the model
+ * restarts its state from them (x(start) = x0, y(start) = y0). */
 static int parameters_settable(const Instance *instance) {
     return instance->mode == MODE_INSTANTIATED || instance->mode == MODE_INITIALIZATION;
-}
-
-static void after_set(Instance *instance) {
-    if (parameters_settable(instance)) {
-        dubins_start(&instance->model, instance->model.start_time);
-    }
 }
 
 #define SETTABLE_MODES (MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_STEP)
@@ -220,7 +275,6 @@ Status instance_set_float64(Instance *instance, const char *function, const uint
             return instance_error(instance, function, message);
         }
     }
-    after_set(instance);
     return STATUS_OK;
 }
 
@@ -252,7 +306,6 @@ Status instance_set_int32(Instance *instance, const char *function, const uint32
             return instance_error(instance, function, message);
         }
     }
-    after_set(instance);
     return STATUS_OK;
 }
 
@@ -273,23 +326,43 @@ Status instance_no_variables_of_type(Instance *instance, const char *function, c
     return instance_error(instance, function, message);
 }
 
+static double mismatch(const Instance *instance) {
+    double p = 0.0;
+    char message[DUBINS_MESSAGE_LENGTH];
+    dubins_get_float64(&instance->model, VR_P, &p, message);
+    return p;
+}
+
 Status instance_do_step(Instance *instance, const char *function, double current_time, double h) {
     char message[DUBINS_MESSAGE_LENGTH];
+    double p_before;
     if (instance_check(instance, function, MODE_STEP) != STATUS_OK) {
         return STATUS_ERROR;
     }
+    p_before = instance->log_events ? mismatch(instance) : 0.0;
     if (dubins_do_step(&instance->model, current_time, h, message)) {
         return instance_error(instance, function, message);
+    }
+    if (instance->log_events && mismatch(instance) != p_before) {
+        log_event(instance, function, "p = %.17g for the step from t = %.17g s",
+                  mismatch(instance), instance->model.time);
     }
     return STATUS_OK;
 }
 
-/* An FMU state is a heap copy of the model. */
+/* An FMU state is a heap copy of the model with the mode it was taken in: it
+ * is the FMU's internal status information too, so a state set into a fresh
+ * instance resumes where it was taken. */
+typedef struct {
+    DubinsModel model;
+    Mode mode;
+} StoredState;
+
 #define STATE_MODES (MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_STEP | MODE_TERMINATED)
 
 static Status allocate_state(Instance *instance, const char *function, void **state) {
     if (*state == NULL) {
-        *state = calloc(1, sizeof(DubinsModel));
+        *state = calloc(1, sizeof(StoredState));
         if (*state == NULL) {
             return instance_error(instance, function, "out of memory");
         }
@@ -298,21 +371,34 @@ static Status allocate_state(Instance *instance, const char *function, void **st
 }
 
 Status instance_get_state(Instance *instance, const char *function, void **state) {
+    StoredState *stored;
     if (instance_check(instance, function, STATE_MODES) != STATUS_OK ||
         check_pointer(instance, function, state, "FMUstate") != STATUS_OK ||
         allocate_state(instance, function, state) != STATUS_OK) {
         return STATUS_ERROR;
     }
-    memcpy(*state, &instance->model, sizeof(DubinsModel));
+    stored = (StoredState *)*state;
+    stored->model = instance->model;
+    stored->mode = instance->mode;
     return STATUS_OK;
 }
 
+/* Allowed in every mode, the error state included (the host restarts from a
+ * formerly stored state). The instance takes the stored mode, except during
+ * initialization, which the host ends with exitInitializationMode as usual. */
 Status instance_set_state(Instance *instance, const char *function, const void *state) {
-    if (instance_check(instance, function, STATE_MODES) != STATUS_OK ||
+    const StoredState *stored = (const StoredState *)state;
+    if (instance_check(instance, function, ANY_MODE) != STATUS_OK ||
         check_pointer(instance, function, state, "FMUstate") != STATUS_OK) {
         return STATUS_ERROR;
     }
-    memcpy(&instance->model, state, sizeof(DubinsModel));
+    instance->model = stored->model;
+    if (instance->mode != MODE_INITIALIZATION) {
+        instance->mode = stored->mode;
+    }
+    log_event(instance, function, "state set: t = %g s, x = %g m, y = %g m, %s",
+              instance->model.time, instance->model.x, instance->model.y,
+              mode_name(instance->mode));
     return STATUS_OK;
 }
 
@@ -352,26 +438,35 @@ Status instance_serialize_state(Instance *instance, const char *function, const 
                  (unsigned long)dubins_serialized_size());
         return instance_error(instance, function, message);
     }
-    dubins_serialize((const DubinsModel *)state, buffer);
+    dubins_serialize(&((const StoredState *)state)->model,
+                     (uint32_t)((const StoredState *)state)->mode, buffer);
     return STATUS_OK;
 }
 
 Status instance_deserialize_state(Instance *instance, const char *function, const uint8_t buffer[],
                                   size_t size, void **state) {
     char message[DUBINS_MESSAGE_LENGTH];
-    DubinsModel restored;
+    StoredState restored;
+    uint32_t mode;
     if (instance_check(instance, function, STATE_MODES) != STATUS_OK ||
         check_pointer(instance, function, buffer, "serializedState") != STATUS_OK ||
         check_pointer(instance, function, state, "FMUstate") != STATUS_OK) {
         return STATUS_ERROR;
     }
-    if (dubins_deserialize(&restored, buffer, size, message)) {
+    if (dubins_deserialize(&restored.model, &mode, buffer, size, message)) {
         return instance_error(instance, function, message);
     }
+    if (mode != MODE_INSTANTIATED && mode != MODE_INITIALIZATION && mode != MODE_STEP &&
+        mode != MODE_TERMINATED) {
+        snprintf(message, sizeof(message), "serialized state: mode %u is not a mode of a state",
+                 (unsigned)mode);
+        return instance_error(instance, function, message);
+    }
+    restored.mode = (Mode)mode;
     if (allocate_state(instance, function, state) != STATUS_OK) {
         return STATUS_ERROR;
     }
-    memcpy(*state, &restored, sizeof(DubinsModel));
+    *(StoredState *)*state = restored;
     return STATUS_OK;
 }
 

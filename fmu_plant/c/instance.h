@@ -3,7 +3,11 @@
  * co-simulation mode, argument checks and logging. Every function checks its
  * arguments and the mode, and returns STATUS_ERROR with a logged message that
  * names the problem instead of crashing. After an error the instance accepts
- * only getters, reset and free.
+ * only getters, reset, free and the restore of a formerly stored FMU state.
+ *
+ * Log categories: errors go to "logStatusError" (on unless the host switches
+ * that category off by name), informative messages to "logEvents" (on only
+ * while debug logging is on).
  */
 #ifndef DUBINS_INSTANCE_H
 #define DUBINS_INSTANCE_H
@@ -44,7 +48,8 @@ struct Instance {
     DubinsModel model;
     Mode mode;
     char *name;
-    int logging_on;
+    int log_errors; /* category logStatusError */
+    int log_events; /* category logEvents */
     Emit emit;
     void *environment;
     GenericCallback logger;
@@ -62,7 +67,11 @@ DUBINS_INTERNAL Status instance_error(Instance *instance, const char *function,
 /* STATUS_OK if the instance exists and is in one of the modes, else an error. */
 DUBINS_INTERNAL Status instance_check(Instance *instance, const char *function, unsigned modes);
 
-DUBINS_INTERNAL Status instance_set_debug_logging(Instance *instance, int logging_on);
+/* Switch the named log categories; with n_categories = 0, the debug messages
+ * (logEvents). Errors stop only when logStatusError is switched off by name. */
+DUBINS_INTERNAL Status instance_set_debug_logging(Instance *instance, const char *function,
+                                                  int logging_on, size_t n_categories,
+                                                  const char *const categories[]);
 DUBINS_INTERNAL Status instance_setup_experiment(Instance *instance, const char *function,
                                                  double start_time);
 DUBINS_INTERNAL Status instance_enter_initialization(Instance *instance, const char *function);

@@ -84,6 +84,13 @@ static int check_settable(uint32_t vr, int parameters_settable, char *message) {
     return 0;
 }
 
+/* A parameter defines the start: the state restarts from it (x = x0, y = y0). */
+static void restart_after_parameter(DubinsModel *m, uint32_t vr) {
+    if (VARIABLES[vr].role == ROLE_PARAMETER) {
+        dubins_start(m, m->start_time);
+    }
+}
+
 /* The admissible range of each Float64 parameter and input. */
 static int check_float64_value(uint32_t vr, double value, char *message) {
     const char *name = VARIABLES[vr].name;
@@ -257,6 +264,7 @@ int dubins_set_float64(DubinsModel *m, uint32_t vr, double value, int parameters
     case VR_NOISE_STD: m->noise_std = value; break;
     default: return fail(message, "unknown value reference %u", (unsigned)vr);
     }
+    restart_after_parameter(m, vr);
     return 0;
 }
 
@@ -278,6 +286,7 @@ int dubins_set_int32(DubinsModel *m, uint32_t vr, int32_t value, int parameters_
     } else {
         m->noise_seed = value;
     }
+    restart_after_parameter(m, vr);
     return 0;
 }
 
@@ -342,14 +351,18 @@ int dubins_do_step(DubinsModel *m, double current_time, double h, char *message)
 }
 
 /* ---------------------------------------------------------------------------
- * Serialization, format version 1 (all integers little-endian):
+ * Serialization, format version 2 (all integers little-endian):
  *
  *     bytes 0..3   "DUBS"
  *     bytes 4..7   format version (uint32)
+ *     bytes 8..11  the owner's word (uint32): the instance stores its mode there
  *     then each Float64 field of DUBINS_FLOAT64_FIELDS as its IEEE 754 bits
  *     (uint64), each Int32 field of DUBINS_INT32_FIELDS (int32 as uint32),
  *     and the communication point index `sample` (uint64).
  * ------------------------------------------------------------------------- */
+
+#define DUBINS_STATE_FORMAT_VERSION 2u
+#define HEADER_SIZE 12u
 
 /* clang-format off */
 #define DUBINS_FLOAT64_FIELDS(X) \
@@ -395,13 +408,14 @@ static double bits_float64(uint64_t bits) {
 }
 
 size_t dubins_serialized_size(void) {
-    return sizeof(MAGIC) + 4 + 8 * N_FLOAT64_FIELDS + 4 * N_INT32_FIELDS + 8;
+    return HEADER_SIZE + 8 * N_FLOAT64_FIELDS + 4 * N_INT32_FIELDS + 8;
 }
 
-void dubins_serialize(const DubinsModel *m, uint8_t *buffer) {
+void dubins_serialize(const DubinsModel *m, uint32_t owner, uint8_t *buffer) {
     uint8_t *out = buffer;
     memcpy(out, MAGIC, sizeof(MAGIC));
     out = put_uint(out + sizeof(MAGIC), DUBINS_STATE_FORMAT_VERSION, 4);
+    out = put_uint(out, owner, 4);
 #define PUT_FLOAT64(name) out = put_uint(out, float64_bits(m->name), 8);
 #define PUT_INT32(name) out = put_uint(out, (uint32_t)m->name, 4);
     DUBINS_FLOAT64_FIELDS(PUT_FLOAT64)
@@ -427,10 +441,11 @@ static int check_state(const DubinsModel *m, char *message) {
     return 0;
 }
 
-int dubins_deserialize(DubinsModel *m, const uint8_t *buffer, size_t size, char *message) {
+int dubins_deserialize(DubinsModel *m, uint32_t *owner, const uint8_t *buffer, size_t size,
+                       char *message) {
     DubinsModel restored;
     const uint8_t *in = buffer;
-    uint64_t value;
+    uint64_t value, owner_word;
     if (size < sizeof(MAGIC) + 4 || memcmp(buffer, MAGIC, sizeof(MAGIC)) != 0) {
         return fail(message, "serialized state is not a DubinsPlant state (bad header)");
     }
@@ -445,6 +460,7 @@ int dubins_deserialize(DubinsModel *m, const uint8_t *buffer, size_t size, char 
                     (unsigned long)dubins_serialized_size());
     }
     memset(&restored, 0, sizeof(restored));
+    in = get_uint(in, &owner_word, 4);
 #define GET_FLOAT64(name)                                                                          \
     in = get_uint(in, &value, 8);                                                                  \
     restored.name = bits_float64(value);
@@ -458,5 +474,6 @@ int dubins_deserialize(DubinsModel *m, const uint8_t *buffer, size_t size, char 
         return 1;
     }
     *m = restored;
+    *owner = (uint32_t)owner_word;
     return 0;
 }

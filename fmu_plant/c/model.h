@@ -25,10 +25,6 @@
 #endif
 
 #define DUBINS_MODEL_IDENTIFIER "DubinsPlant"
-#define DUBINS_INSTANTIATION_TOKEN "{6f1c2a4e-5b7d-4e8a-9c3f-d0b1e2a3c4f5}"
-
-/* Version of the serialized FMU state layout (see dubins_serialize). */
-#define DUBINS_STATE_FORMAT_VERSION 1u
 
 /* Length of the buffers that receive an error message. */
 #define DUBINS_MESSAGE_LENGTH 256
@@ -98,10 +94,12 @@ DUBINS_INTERNAL int dubins_set_int32(DubinsModel *m, uint32_t vr, int32_t value,
 /* Advance from current_time by h with the inputs held; split at switches of p. */
 DUBINS_INTERNAL int dubins_do_step(DubinsModel *m, double current_time, double h, char *message);
 
-/* Portable state serialization: a fixed little-endian layout without pointers. */
+/* Portable state serialization: a fixed little-endian layout without pointers.
+ * `owner` is a word stored beside the model for the caller (the FMU instance
+ * keeps its mode there); the model does not interpret it. */
 DUBINS_INTERNAL size_t dubins_serialized_size(void);
-DUBINS_INTERNAL void dubins_serialize(const DubinsModel *m, uint8_t *buffer);
-DUBINS_INTERNAL int dubins_deserialize(DubinsModel *m, const uint8_t *buffer, size_t size,
-                                       char *message);
+DUBINS_INTERNAL void dubins_serialize(const DubinsModel *m, uint32_t owner, uint8_t *buffer);
+DUBINS_INTERNAL int dubins_deserialize(DubinsModel *m, uint32_t *owner, const uint8_t *buffer,
+                                       size_t size, char *message);
 
 #endif

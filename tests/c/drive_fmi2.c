@@ -11,7 +11,9 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define TOKEN "{6f1c2a4e-5b7d-4e8a-9c3f-d0b1e2a3c4f5}"
+#include "instantiation_token.h"
+
+#define TOKEN DUBINS_INSTANTIATION_TOKEN
 #define CHECK(condition)                                                                           \
     do {                                                                                           \
         if (!(condition)) {                                                                        \

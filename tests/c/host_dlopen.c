@@ -1,0 +1,138 @@
+/*
+ * A minimal FMI host in C, as an integrator's importer would be: it loads an
+ * FMU binary with dlopen(RTLD_NOW) and is itself linked without the math
+ * library, so a binary that does not declare libm fails to load here.
+ *
+ *     host_dlopen BINARY FMI_VERSION TOKEN
+ *
+ * Instantiates, initializes, steps 100 x 0.01 s at u1 = 1 m/s, u2 = 0.5 rad,
+ * and prints "x y" at t = 1 s. Exit code 0 on success.
+ */
+#include <dlfcn.h>
+#include <stdarg.h>
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+
+typedef void *Instance;
+typedef int (*GetSet)(Instance, const uint32_t[], size_t, double[]);
+typedef int (*GetSet3)(Instance, const uint32_t[], size_t, double[], size_t);
+
+static void logger2(void *env, const char *name, int status, const char *category,
+                    const char *message, ...) {
+    (void)env;
+    (void)name;
+    (void)category;
+    fprintf(stderr, "[%d] %s\n", status, message);
+}
+
+static void logger3(void *env, int status, const char *category, const char *message) {
+    (void)env;
+    (void)category;
+    fprintf(stderr, "[%d] %s\n", status, message);
+}
+
+typedef struct {
+    void (*logger)(void *, const char *, int, const char *, const char *, ...);
+    void *(*allocate)(size_t, size_t);
+    void (*free)(void *);
+    void *step_finished;
+    void *environment;
+} Callbacks2;
+
+static void *symbol(void *library, const char *name) {
+    void *found = dlsym(library, name);
+    if (found == NULL) {
+        fprintf(stderr, "missing symbol %s\n", name);
+        exit(3);
+    }
+    return found;
+}
+
+#define CALL(expression)                                                                           \
+    do {                                                                                           \
+        if ((expression) != 0) {                                                                   \
+            fprintf(stderr, "failed: %s\n", #expression);                                          \
+            return 4;                                                                              \
+        }                                                                                          \
+    } while (0)
+
+static int run_fmi2(void *lib, const char *token) {
+    static const Callbacks2 callbacks = {logger2, calloc, free, NULL, NULL};
+    Instance (*instantiate)(const char *, int, const char *, const char *, const Callbacks2 *,
+                            int, int) = symbol(lib, "fmi2Instantiate");
+    int (*setup)(Instance, int, double, double, int, double) = symbol(lib, "fmi2SetupExperiment");
+    int (*enter)(Instance) = symbol(lib, "fmi2EnterInitializationMode");
+    int (*leave)(Instance) = symbol(lib, "fmi2ExitInitializationMode");
+    int (*step)(Instance, double, double, int) = symbol(lib, "fmi2DoStep");
+    GetSet set = (GetSet)symbol(lib, "fmi2SetReal"), get = (GetSet)symbol(lib, "fmi2GetReal");
+    void (*release)(Instance) = symbol(lib, "fmi2FreeInstance");
+    const uint32_t inputs[] = {1, 2}, outputs[] = {4, 5};
+    double u[] = {1.0, 0.5}, xy[2];
+    int k;
+    Instance c = instantiate("plant", 1 /* fmi2CoSimulation */, token, "", &callbacks, 0, 0);
+    if (c == NULL) {
+        return 4;
+    }
+    CALL(setup(c, 0, 0.0, 0.0, 0, 0.0));
+    CALL(enter(c));
+    CALL(leave(c));
+    for (k = 0; k < 100; k++) {
+        CALL(set(c, inputs, 2, u));
+        CALL(step(c, k * 0.01, 0.01, 1));
+    }
+    CALL(get(c, outputs, 2, xy));
+    printf("%.17g %.17g\n", xy[0], xy[1]);
+    release(c);
+    return 0;
+}
+
+static int run_fmi3(void *lib, const char *token) {
+    Instance (*instantiate)(const char *, const char *, const char *, bool, bool, bool, bool,
+                            const uint32_t[], size_t, void *,
+                            void (*)(void *, int, const char *, const char *),
+                            void *) = symbol(lib, "fmi3InstantiateCoSimulation");
+    int (*enter)(Instance, bool, double, double, bool, double) =
+        symbol(lib, "fmi3EnterInitializationMode");
+    int (*leave)(Instance) = symbol(lib, "fmi3ExitInitializationMode");
+    int (*step)(Instance, double, double, bool, bool *, bool *, bool *, double *) =
+        symbol(lib, "fmi3DoStep");
+    GetSet3 set = (GetSet3)symbol(lib, "fmi3SetFloat64");
+    GetSet3 get = (GetSet3)symbol(lib, "fmi3GetFloat64");
+    void (*release)(Instance) = symbol(lib, "fmi3FreeInstance");
+    const uint32_t inputs[] = {1, 2}, outputs[] = {4, 5};
+    double u[] = {1.0, 0.5}, xy[2], last;
+    bool event, terminate, early;
+    int k;
+    Instance c = instantiate("plant", token, NULL, false, false, false, false, NULL, 0, NULL,
+                             logger3, NULL);
+    if (c == NULL) {
+        return 4;
+    }
+    CALL(enter(c, false, 0.0, 0.0, false, 0.0));
+    CALL(leave(c));
+    for (k = 0; k < 100; k++) {
+        CALL(set(c, inputs, 2, u, 2));
+        CALL(step(c, k * 0.01, 0.01, true, &event, &terminate, &early, &last));
+    }
+    CALL(get(c, outputs, 2, xy, 2));
+    printf("%.17g %.17g\n", xy[0], xy[1]);
+    release(c);
+    return 0;
+}
+
+int main(int argc, char **argv) {
+    void *lib;
+    if (argc != 4) {
+        fprintf(stderr, "usage: host_dlopen BINARY FMI_VERSION TOKEN\n");
+        return 2;
+    }
+    lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
+    if (lib == NULL) {
+        fprintf(stderr, "dlopen: %s\n", dlerror());
+        return 5;
+    }
+    return argv[2][0] == '2' ? run_fmi2(lib, argv[3]) : run_fmi3(lib, argv[3]);
+}
