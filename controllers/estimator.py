@@ -1,4 +1,4 @@
-"""The algebraic estimator of F in the ultra-local model dy/dt = F + alpha u (ALGORITHMS.md section 4)."""
+"""The algebraic estimator of F in the ultra-local model dy/dt = F + alpha u (docs/algorithms.md section 4)."""
 
 from __future__ import annotations
 

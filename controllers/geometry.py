@@ -1,4 +1,4 @@
-"""Obstacles, danger zones and the taut-string bypass (ALGORITHMS.md section 6).
+"""Obstacles, danger zones and the taut-string bypass (docs/algorithms.md section 6).
 
 Points are (x, y) tuples in metres. A danger zone is the obstacle grown by the safety margin m:
 a circle of radius R + m, or a convex polygon offset by m with rounded corners. For the bypass

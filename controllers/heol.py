@@ -1,4 +1,4 @@
-"""Flatness-based tracking with the HEOL feedback (ALGORITHMS.md section 2)."""
+"""Flatness-based tracking with the HEOL feedback (docs/algorithms.md section 2)."""
 
 from __future__ import annotations
 

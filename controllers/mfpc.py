@@ -1,4 +1,4 @@
-"""Model-free predictive control (ALGORITHMS.md section 3)."""
+"""Model-free predictive control (docs/algorithms.md section 3)."""
 
 from __future__ import annotations
 

@@ -9,7 +9,7 @@ Modes (the `mode` output):
 - ``rejoin``: the last tangent of the bypass, back onto the original reference, and the
   junction that joins the car to a synchronised reference.
 
-Synchronisation (ALGORITHMS.md section 5): at start, when the car is farther than the threshold
+Synchronisation (docs/algorithms.md section 5): at start, when the car is farther than the threshold
 from its reference and synchronisation is enabled; and at the end of every bypass when the car
 is farther than the threshold from the rejoin point. Otherwise the reference continues from the
 rejoin point, so the active reference stays continuous.

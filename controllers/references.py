@@ -1,4 +1,4 @@
-"""Reference trajectories t -> (x_ref, y_ref, dx_ref/dt, dy_ref/dt) (ALGORITHMS.md section 7).
+"""Reference trajectories t -> (x_ref, y_ref, dx_ref/dt, dy_ref/dt) (docs/algorithms.md section 7).
 
 Each is defined for every t (before 0 and after its end too); `positions` evaluates many times
 at once, for searches along the reference."""

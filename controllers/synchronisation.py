@@ -1,4 +1,4 @@
-"""Trajectory synchronisation (ALGORITHMS.md section 5)."""
+"""Trajectory synchronisation (docs/algorithms.md section 5)."""
 
 from __future__ import annotations
 

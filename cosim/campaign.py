@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cosim.errors import require
 from cosim.fmu import Fmu
 from cosim.metrics import compute
 from cosim.plant import PlantBlock
@@ -164,7 +165,8 @@ def run_local(task_list: list, workers: int, progress=None) -> list[tuple[dict, 
 def run_dask(task_list: list, address: str, workers: int, progress=None) -> list[tuple[dict, dict]]:
     """The runs on a dask.distributed cluster (`local`: a LocalCluster of `workers` processes).
     The FMU travels to the workers as bytes, scattered once."""
-    from dask.distributed import Client, LocalCluster, as_completed
+    distributed = require("dask.distributed", "dask", "--dask")
+    Client, LocalCluster, as_completed = distributed.Client, distributed.LocalCluster, distributed.as_completed
 
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
                            dashboard_address=None) if address == "local" else None

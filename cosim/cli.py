@@ -9,32 +9,19 @@ import argparse
 import dataclasses
 import importlib.resources
 import json
+import math
 import sys
 import time
 from pathlib import Path
 
-import numpy as np
-from fmpy import read_model_description
-
-from cosim.compare import DEFAULT_ATOL, DEFAULT_RTOL, compare, format_report, parse_tolerances
-from cosim.fmu import FmuError
-from cosim.logfile import LogError, read_log, recover
-from cosim.master import ExecutionError
-from cosim.metrics import compute
-from cosim.plots import write_figures
-from cosim.replay import replay_controllers, replay_full
-from cosim.scenario import ScenarioError, from_record, load
-from cosim.system import run
-from fmu_plant.build import DEFAULT_OUT, BuildError, build_fmus, cached_fmu
+# Only what every command needs is imported here; each command imports its own modules, so
+# that `cosim --help` and a single run start quickly (matplotlib, for one, only for figures).
+from cosim.errors import BuildError, ExecutionError, FmuError, LogError, MissingExtra, ScenarioError, UsageError
+from fmu_plant.build import DEFAULT_OUT, project_version
 
 DEFAULT_SCENARIO = "heol_track"
 RUNS = Path("runs")
-FIGURES = RUNS / "figures"
 FMU_HELP = "use this plant FMU instead of the one built from the sources"
-
-
-class UsageError(ValueError):
-    """Bad input from the user: printed as one line, exit code 2."""
 
 
 def bundled_scenarios() -> dict[str, Path]:
@@ -54,7 +41,14 @@ def resolve_scenario(argument: str) -> Path:
     raise UsageError(f"{argument}: no such scenario file or bundled scenario (bundled: {', '.join(sorted(bundled))})")
 
 
+def figures_folder(log: Path) -> Path:
+    """Where the figures of a log go by default: beside it, in figures/<log name>/."""
+    return log.parent / "figures" / log.stem
+
+
 def _print_variables(path: Path) -> None:
+    from fmpy import read_model_description
+
     md = read_model_description(str(path))
     print(f"{path}  (FMI {md.fmiVersion}, {md.coSimulation.modelIdentifier})")
     print(f"  {'name':<12} {'causality':<11} {'unit':<5} {'start':>6}  description")
@@ -64,6 +58,8 @@ def _print_variables(path: Path) -> None:
 
 
 def command_fmu(args) -> int:
+    from fmu_plant.build import build_fmus
+
     for path in build_fmus(args.out).values():
         _print_variables(path)
     return 0
@@ -104,9 +100,11 @@ def _row(name: str, fmi: int, metrics: dict, controller_ns=None) -> str:
         if isinstance(value, bool):
             text = "yes" if value else "no"
         else:
-            text = form.format(value) if np.isfinite(value) else "-"  # no bypass, or no obstacle
+            text = form.format(value) if math.isfinite(value) else "-"  # no bypass, or no obstacle
         cells.append(f"{text:>{max(len(header), 6)}}")
     if controller_ns is not None:
+        import numpy as np
+
         micros = np.asarray(controller_ns) / 1000.0
         cells += [f"{np.percentile(micros, q):>{len(h)}.1f}" for h, q in TIMING]
     return " ".join(cells)
@@ -114,14 +112,22 @@ def _row(name: str, fmi: int, metrics: dict, controller_ns=None) -> str:
 
 def _run_one(path: Path, args, out: Path | None) -> tuple[str, str]:
     """Run one scenario (and plot it with --plots); its metrics row and its log path."""
+    from cosim.metrics import compute
+    from cosim.scenario import load
+    from cosim.system import run
+
     scenario, text = load(path)
     if args.fmi is not None:
         scenario = dataclasses.replace(scenario, simulation=dataclasses.replace(scenario.simulation, fmi_version=args.fmi))
     live = (args.live_host, args.live_port) if args.live else None
     result = run(scenario, text, out or RUNS / f"{scenario.name}.mcap", fmu=args.fmu, progress=_progress, live=live)
-    log = read_log(result.log_path)
+    log = result.log  # the signals as written, kept in memory: no need to read the file back
     if args.plots:
-        write_figures(log, FIGURES / scenario.name)
+        from cosim.plots import write_figures
+
+        folder = args.plots_dir / scenario.name if args.plots_dir else figures_folder(result.log_path)
+        write_figures(log, folder)
+        _progress(f"figures: {folder}")
     row = _row(scenario.name, scenario.simulation.fmi_version, compute(log).as_dict(), result.controller_ns)
     return row, str(result.log_path)
 
@@ -133,6 +139,8 @@ def _check_fmu(args) -> None:
 
 def command_run(args) -> int:
     _check_fmu(args)
+    if args.plots_dir is not None and not args.plots:
+        raise UsageError("--plots-dir goes with --plots")
     if args.all:
         if args.scenario is not None or args.out is not None:
             raise UsageError("--all runs every bundled scenario: give no SCENARIO and no --out")
@@ -147,6 +155,10 @@ def command_run(args) -> int:
 
 
 def command_metrics(args) -> int:
+    from cosim.logfile import read_log
+    from cosim.metrics import compute
+    from cosim.scenario import from_record
+
     logs = [(path, read_log(path)) for path in args.logs]
     print(_header(with_timing=False) + "  log")
     for path, log in logs:
@@ -157,6 +169,8 @@ def command_metrics(args) -> int:
 
 
 def _tolerance_options(command) -> None:
+    from cosim.compare import DEFAULT_ATOL, DEFAULT_RTOL
+
     command.add_argument("--rtol", type=float, default=DEFAULT_RTOL, help=f"relative tolerance (default {DEFAULT_RTOL:g})")
     command.add_argument("--atol", type=float, default=DEFAULT_ATOL, help=f"absolute tolerance (default {DEFAULT_ATOL:g})")
     command.add_argument("--tol", action="append", metavar="TOPIC.FIELD=TOL",
@@ -165,6 +179,9 @@ def _tolerance_options(command) -> None:
 
 
 def _report(new: Path, golden: Path, args) -> int:
+    from cosim.compare import compare, format_report, parse_tolerances
+    from cosim.logfile import read_log
+
     try:
         tolerances = parse_tolerances(args.tol)
     except ValueError as error:
@@ -175,9 +192,22 @@ def _report(new: Path, golden: Path, args) -> int:
 
 
 def command_plot(args) -> int:
+    from cosim.logfile import read_log
+    from cosim.plots import write_figures
+
     log = read_log(args.log)
-    for path in write_figures(log, args.out or FIGURES / args.log.stem):
+    for path in write_figures(log, args.out or figures_folder(args.log)):
         print(path)
+    return 0
+
+
+def command_layout(args) -> int:
+    layout = importlib.resources.files("cosim.layouts") / "layout.json"
+    if args.out is None:
+        sys.stdout.write(layout.read_text())
+    else:
+        args.out.write_text(layout.read_text())
+        print(args.out)
     return 0
 
 
@@ -185,6 +215,9 @@ def command_campaign(args) -> int:
     from tqdm import tqdm
 
     from cosim import campaign
+    from cosim.scenario import load
+    from cosim.system import run
+    from fmu_plant.build import cached_fmu
 
     _check_fmu(args)
     if args.runs < 1:
@@ -236,6 +269,10 @@ def command_compare(args) -> int:
 
 
 def command_replay(args) -> int:
+    from cosim.logfile import read_log
+    from cosim.replay import replay_controllers, replay_full
+    from cosim.scenario import load
+
     _check_fmu(args)
     read_log(args.log)  # a truncated or unreadable log fails here, with its one-line message
     scenario = load(args.scenario)[0] if args.scenario else None
@@ -248,6 +285,8 @@ def command_replay(args) -> int:
 
 
 def command_recover(args) -> int:
+    from cosim.logfile import recover
+
     count = recover(args.broken, args.out)
     print(f"{args.out}: {count} messages recovered from {args.broken}")
     return 0
@@ -255,6 +294,7 @@ def command_recover(args) -> int:
 
 def parser() -> argparse.ArgumentParser:
     root = argparse.ArgumentParser(prog="cosim", description="Dubins car co-simulation (Join & Fliess, ICSC 2025)")
+    root.add_argument("--version", action="version", version=f"%(prog)s {project_version()}")
     commands = root.add_subparsers(dest="command", required=True)
 
     fmu = commands.add_parser("fmu", help="build the plant FMUs (FMI 2.0 and 3.0) and print their variables")
@@ -272,17 +312,23 @@ def parser() -> argparse.ArgumentParser:
                       help="stream the run to Foxglove over WebSocket, paced to real time (default: nothing listens)")
     run_.add_argument("--live-host", default="127.0.0.1", help="address the live server binds (default: 127.0.0.1)")
     run_.add_argument("--live-port", type=int, default=8765, help="port of the live server (default: 8765)")
-    run_.add_argument("--plots", action="store_true", help=f"also write the paper's figures into {FIGURES}/<scenario>/")
+    run_.add_argument("--plots", action="store_true",
+                      help="also write the paper's figures, beside each log in figures/<log name>/")
+    run_.add_argument("--plots-dir", type=Path, metavar="DIR", help="with --plots: write them into DIR/<scenario>/ instead")
     run_.set_defaults(handler=command_run)
 
-    metrics = commands.add_parser("metrics", help="print the metrics of run logs (ALGORITHMS.md section 8)")
+    metrics = commands.add_parser("metrics", help="print the metrics of run logs (docs/algorithms.md section 8)")
     metrics.add_argument("logs", nargs="+", type=Path, metavar="LOG")
     metrics.set_defaults(handler=command_metrics)
 
     plot = commands.add_parser("plot", help="write the paper's figures of a log as PNG")
     plot.add_argument("log", type=Path, metavar="LOG")
-    plot.add_argument("-o", "--out", type=Path, help=f"folder (default: {FIGURES}/<log name>)")
+    plot.add_argument("-o", "--out", type=Path, help="folder (default: figures/<log name>/ beside the log)")
     plot.set_defaults(handler=command_plot)
+
+    layout = commands.add_parser("layout", help="write the Foxglove layout of the logs (import it in Foxglove)")
+    layout.add_argument("-o", "--out", type=Path, help="file to write (default: print it)")
+    layout.set_defaults(handler=command_layout)
 
     campaign_ = commands.add_parser("campaign", help="Monte Carlo runs of a scenario over seeds and value ranges")
     campaign_.add_argument("scenario", help="scenario TOML file, or the name of a bundled one")
@@ -325,7 +371,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     try:
         return args.handler(args)
-    except (ScenarioError, UsageError, LogError) as error:
+    except (ScenarioError, UsageError, LogError, MissingExtra) as error:
         print(f"cosim: {error}", file=sys.stderr)
         return 2
     except (ExecutionError, FmuError, BuildError) as error:

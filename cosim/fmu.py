@@ -21,27 +21,22 @@ from fmpy.fmi2 import (
 )
 from fmpy.fmi3 import FMU3Slave
 
+from cosim.errors import FmuError
+
 _STATUS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
-
-
-class FmuError(RuntimeError):
-    """An FMI call failed; the message names the function and what the FMU logged."""
-
-    def __init__(self, message: str, status: int | None = None):
-        super().__init__(message)
-        self.status = status
 
 
 class Fmu:
     """An instantiated FMU. Use as a context manager, or call free()."""
 
-    def __init__(self, path: str | Path, instance_name: str = "plant"):
+    def __init__(self, path: str | Path, instance_name: str = "plant", validate: bool = True):
+        """validate: check the model description against the FMI schema (fmpy's check)."""
         self.path = Path(path)
-        self.model_description = read_model_description(str(self.path))
+        self.model_description = read_model_description(str(self.path), validate=validate)
         self.fmi_version = int(self.model_description.fmiVersion.split(".")[0])
         self.variables = {v.name: v for v in self.model_description.modelVariables}
         self.messages: list[str] = []
-        self._unzipdir = extract(str(self.path))
+        self._unzipdir = extract(str(self.path), include=lambda name: name.startswith(("binaries/", "resources/")))
         kwargs = dict(
             guid=self.model_description.guid,
             unzipDirectory=self._unzipdir,

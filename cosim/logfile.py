@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from pathlib import Path
 from struct import error as struct_error
 
@@ -15,25 +14,8 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 from zstandard import ZstdError as zstd_error
 
-
-class LogError(ValueError):
-    """A log cannot be read; the message is one line naming the file and what to do."""
-
-
-@dataclass
-class Log:
-    """Signals by topic then field (numeric fields as float arrays, strings as lists), log times
-    in ns by topic, metadata records by name, attachments by name; the messages of the
-    Foxglove scene topics (schemas named foxglove.*), which are not flat, as decoded lists."""
-
-    signals: dict[str, dict[str, object]] = field(default_factory=dict)
-    scene: dict[str, list[dict]] = field(default_factory=dict)
-    log_times: dict[str, np.ndarray] = field(default_factory=dict)
-    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
-    attachments: dict[str, bytes] = field(default_factory=dict)
-
-    def __getitem__(self, topic: str) -> dict[str, object]:
-        return self.signals[topic]
+from cosim.errors import LogError
+from cosim.recorder import Log
 
 
 def _columns(messages: list[dict]) -> dict[str, object]:

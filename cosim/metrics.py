@@ -1,4 +1,4 @@
-"""Metrics of a run, computed from its log and the TRUE position (ALGORITHMS.md section 8)."""
+"""Metrics of a run, computed from its log and the TRUE position (docs/algorithms.md section 8)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from cosim.logfile import Log
+from cosim.recorder import Log
 from cosim.scenario import from_record
 
 SETTLING_S = 2.0  # tracking errors are taken over t >= 2 s

@@ -15,7 +15,7 @@ from matplotlib.patches import Circle as CirclePatch  # noqa: E402
 from matplotlib.patches import Polygon as PolygonPatch  # noqa: E402
 
 from controllers.geometry import Circle  # noqa: E402
-from cosim.logfile import Log  # noqa: E402
+from cosim.recorder import Log  # noqa: E402
 from cosim.scenario import from_record  # noqa: E402
 
 REFERENCE_STYLE = {"color": "red", "linestyle": "-.", "linewidth": 1.2}

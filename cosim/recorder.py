@@ -1,10 +1,27 @@
-"""An observer that keeps every signal of a run in memory, as a Log: metrics without a file."""
+"""A run's signals in memory (Log), and the observer that records them (SignalRecorder):
+metrics and figures without reading a file back."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 
-from cosim.logfile import Log
+
+@dataclass
+class Log:
+    """Signals by topic then field (numeric fields as float arrays, strings as lists), log times
+    in ns by topic, metadata records by name, attachments by name; the messages of the
+    Foxglove scene topics (schemas named foxglove.*), which are not flat, as decoded lists."""
+
+    signals: dict[str, dict[str, object]] = field(default_factory=dict)
+    scene: dict[str, list[dict]] = field(default_factory=dict)
+    log_times: dict[str, np.ndarray] = field(default_factory=dict)
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    attachments: dict[str, bytes] = field(default_factory=dict)
+
+    def __getitem__(self, topic: str) -> dict[str, object]:
+        return self.signals[topic]
 
 
 class SignalRecorder:

@@ -19,13 +19,10 @@ from typing import Literal, Union
 
 from controllers.geometry import Circle, Polygon
 from controllers.references import REFERENCES
+from cosim.errors import ScenarioError
 
 POSITIVE = {"min_exclusive": 0.0}
 NON_NEGATIVE = {"min": 0.0}
-
-
-class ScenarioError(ValueError):
-    """A scenario cannot be used; the message is one line naming the key and the problem."""
 
 
 # ---- the scenario's parts -------------------------------------------------------------

@@ -21,10 +21,12 @@ from controllers.nmpc import Nmpc
 from controllers.pure_pursuit import PurePursuit
 from controllers.planner import Planner
 from controllers.sensor import ObstacleSensor
+from cosim.errors import require
 from cosim.fmu import Fmu
 from cosim.master import Connection, Execution
 from cosim.mcap_log import McapLogger
 from cosim.plant import PlantBlock
+from cosim.recorder import Log, SignalRecorder
 from cosim.scene import Scene
 from cosim.scenario import Heol, Mfpc, Scenario, to_record
 from cosim.scenario import PurePursuit as PurePursuitSettings
@@ -57,10 +59,11 @@ def controller_blocks(scenario: Scenario) -> list:
     elif isinstance(c, Mfpc):
         tracker = MfpcTracker(c.alpha_x, c.alpha_y, c.horizon_s, c.weight_q, c.weight_r, c.window_s,
                               c.u2_limit_rad, ts)
-        side = "right"  # the u2 constraint: MFPC always passes on the right (ALGORITHMS.md 3)
+        side = "right"  # the u2 constraint: MFPC always passes on the right (docs/algorithms.md section 3)
     elif isinstance(c, PurePursuitSettings):
         tracker = PurePursuit(c.lookahead_s)
     else:
+        require("casadi", "nmpc", "the NMPC baseline (controller kind 'nmpc')")
         tracker = Nmpc(c.horizon_steps, c.stage_s, c.weight_speed, c.weight_turn, c.u1_max_m_per_s,
                        avoidance.margin_m, c.solve_every_steps)
     sensor = ObstacleSensor(scenario.obstacles, avoidance.sensing_range_m)
@@ -74,9 +77,9 @@ def _read_member(fmu: Path, name: str) -> bytes | None:
         return archive.read(name) if name in archive.namelist() else None
 
 
-def log_metadata(scenario: Scenario, fmu: Path) -> dict[str, dict[str, str]]:
-    """The `scenario` (resolved, one JSON value per table), `versions` and `fmu` records of a log."""
-    md = fmpy.read_model_description(str(fmu))
+def log_metadata(scenario: Scenario, fmu: Path, md) -> dict[str, dict[str, str]]:
+    """The `scenario` (resolved, one JSON value per table), `versions` and `fmu` records of a log
+    (md: the FMU's model description, as fmpy reads it)."""
     build = json.loads(_read_member(fmu, "documentation/build.json") or b"{}")
     versions = {"dubins-cosim": project_version(), "fmpy": fmpy.__version__, "numpy": np.__version__,
                 "python": sys.version.split()[0], "fmi": md.fmiVersion,
@@ -89,6 +92,7 @@ def log_metadata(scenario: Scenario, fmu: Path) -> dict[str, dict[str, str]]:
 @dataclass
 class RunResult:
     log_path: Path
+    log: Log  # the run's signals and metadata as read_log gives them, kept in memory
     controller_ns: np.ndarray  # planner + tracker wall time per step
     loop_s: float  # the stepping loop alone (Execution.run)
 
@@ -130,17 +134,20 @@ def run(scenario: Scenario, scenario_text: str, log_path: str | Path, fmu: Path 
 
     live: (host, port) of a Foxglove WebSocket server that streams the same channels as the
     log while the run is paced to real time; None: nothing listens."""
+    # our own build is checked by the tests; another FMU is checked against the FMI schema
+    own = fmu is None
     fmu = Path(fmu) if fmu is not None else cached_fmu(scenario.simulation.fmi_version, log=progress)
-    logger = McapLogger(
-        log_path, log_metadata(scenario, fmu),
-        attachments=[("scenario.toml", "application/toml", scenario_text.encode()),
-                     ("modelDescription.xml", "application/xml", _read_member(fmu, "modelDescription.xml"))],
-        extras=[Scene(scenario)],
-    )
     server = None
-    with Fmu(fmu, instance_name="plant") as instance:
+    with Fmu(fmu, instance_name="plant", validate=not own) as instance:
+        logger = McapLogger(
+            log_path, log_metadata(scenario, fmu, instance.model_description),
+            attachments=[("scenario.toml", "application/toml", scenario_text.encode()),
+                         ("modelDescription.xml", "application/xml", _read_member(fmu, "modelDescription.xml"))],
+            extras=[Scene(scenario)],
+        )
+        recorder = SignalRecorder(logger.metadata)
         execution = system(scenario, PlantBlock(instance, plant_parameters(scenario)),
-                           [logger] if live is None else [logger, Pacer()])
+                           [logger, recorder] if live is None else [logger, recorder, Pacer()])
         if live is not None:
             server = foxglove.start_server(name="dubins-cosim", host=live[0], port=live[1], context=logger.context)
             if progress is not None:
@@ -152,4 +159,4 @@ def run(scenario: Scenario, scenario_text: str, log_path: str | Path, fmu: Path 
             if server is not None:
                 server.stop()
         loop_s = time.perf_counter() - loop_started
-    return RunResult(Path(log_path), controller_ns(execution), loop_s)
+    return RunResult(Path(log_path), recorder.log, controller_ns(execution), loop_s)

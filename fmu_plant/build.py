@@ -19,12 +19,9 @@ import subprocess
 import sys
 import tempfile
 import zipfile
-from importlib import metadata
 from pathlib import Path
 
-import fmpy
-from fmpy.build import create_cmake_settings
-
+from fmu_plant import __version__
 from fmu_plant.model_description import (
     C_SOURCES,
     HEADERS,
@@ -49,10 +46,9 @@ class BuildError(RuntimeError):
 
 
 def project_version() -> str:
-    try:
-        return metadata.version("dubins-cosim")
-    except metadata.PackageNotFoundError:
-        return "0+unknown"
+    """The distribution's version (read from the package, not from its installed metadata,
+    which costs tens of milliseconds to look up)."""
+    return __version__
 
 
 def fmu_path(fmi_version: int, out_dir: Path = DEFAULT_OUT) -> Path:
@@ -88,11 +84,32 @@ def _run(command: list[str], what: str) -> None:
         raise BuildError(f"{what} failed ({' '.join(command)}):\n{tail}")
 
 
+def find_cmake() -> str:
+    """The CMake of this Python environment (the `cmake` package that fmpy depends on), else
+    the one next to the interpreter, else the first on PATH."""
+    try:
+        import cmake
+
+        candidates = [Path(cmake.CMAKE_BIN_DIR) / "cmake"]
+    except (ImportError, AttributeError):
+        candidates = []
+    candidates.append(Path(sys.executable).parent / "cmake")
+    for candidate in candidates:
+        for path in (candidate, candidate.with_suffix(".exe")):
+            if path.is_file() and os.access(path, os.X_OK):
+                return str(path)
+    found = shutil.which("cmake")
+    if found is None:
+        raise BuildError("cmake not found in this Python environment nor on PATH (pip install cmake)")
+    return found
+
+
 def _compile(unzipdir: Path, build_dir: Path) -> None:
     """Compile binaries/<platform>/ with fmpy's CMake project, as `fmpy compile` does."""
-    cmake = shutil.which("cmake")
-    if cmake is None:
-        raise BuildError("cmake not found on PATH (pip install cmake, or install it with your package manager)")
+    import fmpy
+    from fmpy.build import create_cmake_settings
+
+    cmake = find_cmake()
     options = {}
     if sys.platform.startswith("linux"):
         # fmpy's CMake project does not link the math library; an importer that has not
@@ -159,7 +176,9 @@ def cache_root() -> Path:
 def source_key() -> str:
     """A digest of everything the FMUs are built from: the C sources, the model descriptions'
     generator, this build step, the project and fmpy versions."""
-    digest = hashlib.sha256(f"{project_version()} fmpy {fmpy.__version__}".encode())
+    from fmpy import __version__ as fmpy_version
+
+    digest = hashlib.sha256(f"{project_version()} fmpy {fmpy_version}".encode())
     for path in sorted(C_SOURCES.glob("*.[ch]")):
         digest.update(path.name.encode() + path.read_bytes())
     for name in ("model_description.py", "build.py"):

@@ -8,8 +8,6 @@ the same names.
 from __future__ import annotations
 
 import hashlib
-import html
-import uuid
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -131,6 +129,8 @@ TOKEN_HEADER = "instantiation_token.h"
 def instantiation_token() -> str:
     """The instantiation token (GUID): a name-based UUID of the model's content (the C sources and
     the variables), so it changes with the model and stays the same for the same sources."""
+    import uuid
+
     digest = hashlib.sha256(repr((DESCRIPTION, VARIABLES)).encode())
     for path in sorted(C_SOURCES.glob("*.[ch]")):
         digest.update(path.name.encode() + b"\0" + path.read_bytes())
@@ -297,6 +297,8 @@ A state set during initialization is kept by exitInitializationMode.</p>
 
 def documentation_html(version: str) -> bytes:
     """documentation/index.html: the variables with their units and limits, and the semantics."""
+    import html
+
     rows = "\n".join(
         "<tr>" + "".join(f"<td>{html.escape(str(cell))}</td>" for cell in (
             v.name, v.causality, v.variability, v.type, v.unit or "", "" if v.start is None else v.start,

@@ -1,4 +1,4 @@
-"""Obstacles, danger zones, bypasses (ALGORITHMS.md section 6), and obstacles beyond the paper's."""
+"""Obstacles, danger zones, bypasses (docs/algorithms.md section 6), and obstacles beyond the paper's."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The algebraic estimator (ALGORITHMS.md section 4) and the HEOL tracker (section 2)."""
+"""The algebraic estimator (docs/algorithms.md section 4) and the HEOL tracker (section 2)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The paper's scenarios (ALGORITHMS.md section 7): avoidance, synchronisation, robustness."""
+"""The paper's scenarios (docs/algorithms.md section 7): avoidance, synchronisation, robustness."""
 
 from __future__ import annotations
 

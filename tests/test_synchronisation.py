@@ -1,4 +1,4 @@
-"""Trajectory synchronisation (ALGORITHMS.md section 5) and the junction to the shifted reference."""
+"""Trajectory synchronisation (docs/algorithms.md section 5) and the junction to the shifted reference."""
 
 from __future__ import annotations
 

@@ -1,0 +1,54 @@
+"""The errors that the command line turns into one line and an exit code, in a module light
+enough for every command to import before it knows what it will run.
+
+Exit code 2 (bad input): UsageError, ScenarioError, LogError, MissingExtra.
+Exit code 1 (a run or a build failed): ExecutionError (cosim.master), FmuError, BuildError
+(fmu_plant.build).
+"""
+
+from __future__ import annotations
+
+from cosim.master import ExecutionError
+from fmu_plant.build import BuildError
+
+__all__ = ["BuildError", "ExecutionError", "FmuError", "LogError", "MissingExtra", "ScenarioError", "UsageError"]
+
+
+class UsageError(ValueError):
+    """Bad input from the user: printed as one line, exit code 2."""
+
+
+class ScenarioError(ValueError):
+    """A scenario cannot be used; the message is one line naming the key and the problem."""
+
+
+class LogError(ValueError):
+    """A log cannot be read; the message is one line naming the file and what to do."""
+
+
+class FmuError(RuntimeError):
+    """An FMI call failed; the message names the function and what the FMU logged."""
+
+    def __init__(self, message: str, status: int | None = None):
+        super().__init__(message)
+        self.status = status
+
+
+class MissingExtra(ImportError):
+    """A feature needs a package of an optional extra that is not installed."""
+
+    def __init__(self, what: str, module: str, extra: str):
+        super().__init__(f"{what} needs {module}, which is not installed: pip install 'dubins-cosim[{extra}]'")
+        self.extra = extra
+
+
+def require(module: str, extra: str, what: str):
+    """Import an optional module, or raise MissingExtra naming the extra that brings it."""
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ModuleNotFoundError as error:
+        if error.name is None or error.name.split(".")[0] != module.split(".")[0]:
+            raise
+        raise MissingExtra(what, module.split(".")[0], extra) from None
