@@ -16,6 +16,7 @@ import json
 import math
 import os
 import tempfile
+import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -116,16 +117,19 @@ def _fmu_file(fmu) -> Path:
 
 
 def simulate(scenario: Scenario, fmu) -> tuple[dict, dict]:
-    """Run a scenario with no log: its metrics, and the controllers' median and mean us per step
-    (wall times: kept out of the deterministic metrics)."""
+    """Run a scenario with no log: its metrics, and its wall times (kept out of the deterministic
+    metrics): the controllers' median and mean us per step, and the stepping loop's seconds."""
     path = str(_fmu_file(fmu))
     if path not in _instances:
         _instances[path] = Fmu(path, instance_name="plant")
     recorder = SignalRecorder({"scenario": to_record(scenario)})
     execution = system(scenario, PlantBlock(_instances[path], plant_parameters(scenario)), [recorder])
+    started = time.perf_counter()
     execution.run()
+    loop_s = time.perf_counter() - started
     micros = controller_ns(execution) / 1000.0
-    return compute(recorder.log).as_dict(), {"median": float(np.median(micros)), "mean": float(np.mean(micros))}
+    return compute(recorder.log).as_dict(), {"median": float(np.median(micros)), "mean": float(np.mean(micros)),
+                                             "loop_s": loop_s}
 
 
 def run_task(task) -> tuple[dict, dict]:
@@ -162,9 +166,15 @@ def run_local(task_list: list, workers: int, progress=None) -> list[tuple[dict, 
     return results
 
 
-def run_dask(task_list: list, address: str, workers: int, progress=None) -> list[tuple[dict, dict]]:
-    """The runs on a dask.distributed cluster (`local`: a LocalCluster of `workers` processes).
-    The FMU travels to the workers as bytes, scattered once."""
+def _run_chunk(chunk: list, fmu) -> list[tuple[dict, dict]]:
+    """Several runs in one Dask task (the FMU as bytes, scattered once to every worker)."""
+    return [run_task((*task[:4], fmu)) for task in chunk]
+
+
+def run_dask(task_list: list, address: str, workers: int, progress=None) -> tuple[list[tuple[dict, dict]], int]:
+    """The runs on a dask.distributed cluster (`local`: a LocalCluster of `workers` processes),
+    in run order, and the number of workers the cluster has. The runs go in chunks of about
+    1/20 of a worker's share, so that the scheduler's cost per task does not count per run."""
     distributed = require("dask.distributed", "dask", "--dask")
     Client, LocalCluster, as_completed = distributed.Client, distributed.LocalCluster, distributed.as_completed
 
@@ -172,16 +182,19 @@ def run_dask(task_list: list, address: str, workers: int, progress=None) -> list
                            dashboard_address=None) if address == "local" else None
     client = Client(cluster if cluster is not None else address)
     try:
-        fmu_bytes = Path(task_list[0][4]).read_bytes()
-        shared = client.scatter(fmu_bytes, broadcast=True)
-        futures = client.map(lambda task, fmu: run_task((*task[:4], fmu)), task_list, fmu=shared, pure=False)
+        n_workers = len(client.scheduler_info()["workers"]) or workers
+        size = max(1, len(task_list) // (20 * n_workers))
+        chunks = [task_list[i:i + size] for i in range(0, len(task_list), size)]
+        shared = client.scatter(Path(task_list[0][4]).read_bytes(), broadcast=True)
+        futures = client.map(_run_chunk, chunks, fmu=shared, pure=False)
         results = {}
         for future in as_completed(futures):
-            row, micros = future.result()
-            results[row["run"]] = (row, micros)
+            done = future.result()
+            for row, micros in done:
+                results[row["run"]] = (row, micros)
             if progress:
-                progress(1)
-        return [results[i] for i in range(len(task_list))]
+                progress(len(done))
+        return [results[i] for i in range(len(task_list))], n_workers
     finally:
         client.close()
         if cluster is not None:

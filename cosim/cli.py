@@ -178,16 +178,25 @@ def _tolerance_options(command) -> None:
     command.add_argument("--json", action="store_true", help="print the report as JSON")
 
 
-def _report(new: Path, golden: Path, args) -> int:
-    from cosim.compare import compare, format_report, parse_tolerances
-    from cosim.logfile import read_log
+def _tolerances(args, golden) -> dict[str, float]:
+    """The per-signal tolerances of the options, checked against the golden log (one line if bad)."""
+    from cosim.compare import check_tolerances, parse_tolerances
 
     try:
         tolerances = parse_tolerances(args.tol)
+        check_tolerances(golden, args.rtol, args.atol, tolerances)
     except ValueError as error:
         raise UsageError(str(error)) from None
-    report = compare(read_log(new), read_log(golden), rtol=args.rtol, atol=args.atol, tolerances=tolerances)
-    print(json.dumps(report.as_dict(), indent=2) if args.json else format_report(report, str(new), str(golden)))
+    return tolerances
+
+
+def _report(new: Path, golden_path: Path, golden, args) -> int:
+    from cosim.compare import compare, format_report
+    from cosim.logfile import read_log
+
+    tolerances = _tolerances(args, golden)
+    report = compare(read_log(new), golden, rtol=args.rtol, atol=args.atol, tolerances=tolerances)
+    print(json.dumps(report.as_dict(), indent=2) if args.json else format_report(report, str(new), str(golden_path)))
     return 0 if report.ok else 1
 
 
@@ -202,13 +211,17 @@ def command_plot(args) -> int:
 
 
 def command_layout(args) -> int:
-    layout = importlib.resources.files("cosim.layouts") / "layout.json"
+    layout = importlib.resources.files("cosim") / "layout.json"
     if args.out is None:
         sys.stdout.write(layout.read_text())
     else:
         args.out.write_text(layout.read_text())
         print(args.out)
     return 0
+
+
+def _metres(value) -> str:
+    return "-" if value is None else f"{value:.3f} m"  # None: no obstacle in any run
 
 
 def command_campaign(args) -> int:
@@ -238,9 +251,9 @@ def command_campaign(args) -> int:
     started = time.perf_counter()
     with tqdm(total=args.runs, unit="run", desc=base.name, file=sys.stderr, disable=args.quiet) as bar:
         if args.dask:
-            results = campaign.run_dask(task_list, args.dask, args.workers, bar.update)
+            results, workers = campaign.run_dask(task_list, args.dask, args.workers, bar.update)
         else:
-            results = campaign.run_local(task_list, args.workers, bar.update)
+            results, workers = campaign.run_local(task_list, args.workers, bar.update), args.workers
     elapsed = time.perf_counter() - started
     rows, micros = [r for r, _ in results], [m for _, m in results]
     campaign.write_table(rows, out / "runs.csv")
@@ -251,13 +264,13 @@ def command_campaign(args) -> int:
         run(scenario, path.read_text(), out / "logs" / f"run-{index:05d}.mcap", fmu=fmu)
     data = {"scenario": base.name, "seed": args.seed, "vary": [dataclasses.asdict(v) for v in varies],
             **campaign.summary(rows, micros), "wall_s": elapsed, "runs_per_s": args.runs / elapsed,
-            "workers": args.workers, "engine": f"dask {args.dask}" if args.dask else "local processes",
+            "workers": workers, "engine": f"dask {args.dask}" if args.dask else "local processes",
             "kept_logs": [f"logs/run-{i:05d}.mcap" for i in kept]}
     campaign.write_summary(data, out / "summary.json")
     print(f"{base.name}: {args.runs} runs in {elapsed:.1f} s ({args.runs / elapsed:.1f} runs/s, "
-          f"{data['engine']}, {args.workers} worker(s))")
+          f"{data['engine']}, {workers} worker(s))")
     print(f"  success rate {data['success_rate']:.1%} ({data['collisions']} collisions); "
-          f"worst clearance {data['worst_clearance_m']} m, p5 {data['p5_clearance_m']} m")
+          f"worst clearance {_metres(data['worst_clearance_m'])}, p5 {_metres(data['p5_clearance_m'])}")
     print(f"  RMS error median {data['median_rms_error_m']:.3f} m, p95 {data['p95_rms_error_m']:.3f} m; "
           f"controllers {data['ctrl_median_us']:.1f} us/step (median)")
     print(f"  table {out / 'runs.csv'}, summary {out / 'summary.json'}, {len(kept)} logs kept in {out / 'logs'}")
@@ -265,7 +278,9 @@ def command_campaign(args) -> int:
 
 
 def command_compare(args) -> int:
-    return _report(args.new, args.golden, args)
+    from cosim.logfile import read_log
+
+    return _report(args.new, args.golden, read_log(args.golden), args)
 
 
 def command_replay(args) -> int:
@@ -274,14 +289,15 @@ def command_replay(args) -> int:
     from cosim.scenario import load
 
     _check_fmu(args)
-    read_log(args.log)  # a truncated or unreadable log fails here, with its one-line message
+    golden = read_log(args.log)  # a truncated or unreadable log fails here, with its one-line message
+    _tolerances(args, golden)  # bad tolerances fail before the replay runs
     scenario = load(args.scenario)[0] if args.scenario else None
     out = args.out or RUNS / f"{args.log.stem}.replay.mcap"
     if args.controllers_only:
         replay_controllers(args.log, out, scenario)
     else:
         replay_full(args.log, out, scenario, fmu=args.fmu)
-    return _report(out, args.log, args)
+    return _report(out, args.log, golden, args)
 
 
 def command_recover(args) -> int:

@@ -65,6 +65,24 @@ def parse_tolerances(items) -> dict[str, float]:
     return tolerances
 
 
+def check_tolerances(golden: Log, rtol: float, atol: float, tolerances: dict[str, float]) -> None:
+    """Refuse tolerances that cannot mean what the user wants: negative or not finite, or for a
+    signal that the golden log does not have (a misspelt name would otherwise be ignored)."""
+    for name, value in (("rtol", rtol), ("atol", atol), *tolerances.items()):
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
+            raise ValueError(f"tolerance {name} = {value!r}: must be a finite number >= 0")
+    for signal in tolerances:
+        topic, _, name = signal.rpartition(".")
+        if topic not in golden.signals:
+            raise ValueError(f"tolerance for {signal}: the golden log has no channel {topic or signal!r} "
+                             f"(channels: {', '.join(sorted(golden.signals))})")
+        column = golden.signals[topic].get(name)
+        if column is None:
+            raise ValueError(f"tolerance for {signal}: channel {topic} has no field {name!r}")
+        if isinstance(column, list):
+            raise ValueError(f"tolerance for {signal}: the field holds strings, which must be equal")
+
+
 def _structure(new: Log, golden: Log) -> list[str]:
     problems = []
     for topic in sorted(set(golden.scene) - set(new.scene)):
@@ -102,8 +120,9 @@ def compare(new: Log, golden: Log, rtol: float = DEFAULT_RTOL, atol: float = DEF
     """Compare `new` with `golden`. A numeric field is within tolerance where
     |new - golden| <= tol, tol = tolerances["/topic.field"] if given, else atol + rtol |golden|;
     null (not finite) equals null only. Strings must be equal. Values are compared only on
-    channels whose structure matches."""
+    channels whose structure matches. Bad tolerances raise ValueError (check_tolerances)."""
     tolerances = tolerances or {}
+    check_tolerances(golden, rtol, atol, tolerances)
     report = Report(structure=_structure(new, golden))
     comparable = [t for t in golden.signals if t in new.signals
                   and len(golden.log_times[t]) == len(new.log_times[t])

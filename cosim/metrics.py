@@ -6,6 +6,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from controllers.geometry import Circle
 from cosim.recorder import Log
 from cosim.scenario import from_record
 
@@ -34,10 +35,17 @@ class Metrics:
 
 
 
+def _distances(obstacle, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Signed distance to the obstacle's boundary at each point (negative inside)."""
+    if isinstance(obstacle, Circle):  # |p - c| - R, the same formula as Circle.distance, at once
+        return np.hypot(x - obstacle.center_m[0], y - obstacle.center_m[1]) - obstacle.radius_m
+    return np.array([obstacle.distance((a, b)) for a, b in zip(x, y)])
+
+
 def clearance(log: Log, obstacles) -> np.ndarray:
     """Distance from the true position to the nearest obstacle boundary at each step (inf: none)."""
     plant = log["/plant"]
-    distances = [np.array([o.distance((x, y)) for x, y in zip(plant["x"], plant["y"])]) for o in obstacles]
+    distances = [_distances(o, plant["x"], plant["y"]) for o in obstacles]
     return np.min(distances, axis=0) if distances else np.full(plant["x"].shape, np.inf)
 
 

@@ -1,6 +1,8 @@
 """The paper's figures from a log, with matplotlib: x(t), y(t), the (x, y) plane with the
 obstacles and their danger zones, u1 and u2 with their references, and p. References are
-drawn in red dash-dot, as in the paper."""
+drawn in red dash-dot, as in the paper; x(t) and y(t) show the original reference (at the
+synchronised time t + tau) beside the active one (bypasses and junctions included); the bypass
+is drawn above the car's path, and a collision is marked where it happens."""
 
 from __future__ import annotations
 
@@ -15,20 +17,28 @@ from matplotlib.patches import Circle as CirclePatch  # noqa: E402
 from matplotlib.patches import Polygon as PolygonPatch  # noqa: E402
 
 from controllers.geometry import Circle  # noqa: E402
+from cosim.metrics import clearance  # noqa: E402
 from cosim.recorder import Log  # noqa: E402
 from cosim.scenario import from_record  # noqa: E402
 
 REFERENCE_STYLE = {"color": "red", "linestyle": "-.", "linewidth": 1.2}
+ORIGINAL_STYLE = {"color": "0.55", "linestyle": ":", "linewidth": 1.2}
+BYPASS_STYLE = {"color": "tab:green", "linewidth": 2.2, "alpha": 0.85, "zorder": 4}
+CAR_STYLE = {"color": "black", "linewidth": 1.2, "zorder": 3}
 ZONE_STYLE = {"edgecolor": "blue", "facecolor": "none", "linewidth": 1.2}
 OBSTACLE_STYLE = {"edgecolor": "black", "facecolor": "0.6"}
+COLLISION_STYLE = {"marker": "X", "color": "red", "markersize": 11, "linestyle": "none", "zorder": 5}
 FIGURES = ("x", "y", "xy", "u1", "u2", "p")
 
 
-def _time_figure(t, value, label, unit, reference=None, reference_label=None):
+def _time_figure(t, value, label, unit, reference=None, reference_label=None, original=None):
     figure, axes = plt.subplots(figsize=(6.4, 3.6))
     axes.plot(t, value, color="black", linewidth=1.2, label=label)
+    if original is not None:
+        axes.plot(t, original, label=f"{reference_label} original (t + tau)", **ORIGINAL_STYLE)
     if reference is not None:
-        axes.plot(t, reference, label=reference_label, **REFERENCE_STYLE)
+        axes.plot(t, reference, label=reference_label if original is None else f"{reference_label} active",
+                  **REFERENCE_STYLE)
     axes.set_xlabel("t [s]")
     axes.set_ylabel(f"{label} [{unit}]")
     axes.grid(True, alpha=0.3)
@@ -45,19 +55,26 @@ def _plane(log: Log):
     figure, axes = plt.subplots(figsize=(6.4, 4.8))
     xr, yr = reference.positions(np.linspace(t[0] + planner["tau"][0], t[-1] + planner["tau"][-1], 1000))
     axes.plot(xr, yr, label="reference", **REFERENCE_STYLE)
-    bypassing = np.array([m != "tracking" for m in planner["mode"]])
-    if bypassing.any():
-        axes.plot(np.where(bypassing, planner["x_ref"], np.nan), np.where(bypassing, planner["y_ref"], np.nan),
-                  color="tab:green", linewidth=1.0, label="bypass / junction")
-    axes.plot(plant["x"], plant["y"], color="black", linewidth=1.2, label="car")
+    axes.plot(plant["x"], plant["y"], label="car", **CAR_STYLE)
     axes.plot(plant["x"][0], plant["y"][0], "o", color="black", markersize=4)
-    for obstacle in scenario.obstacles:
+    bypassing = np.array([m != "tracking" for m in planner["mode"]])
+    if bypassing.any():  # above the car's path, which it mostly covers
+        axes.plot(np.where(bypassing, planner["x_ref"], np.nan), np.where(bypassing, planner["y_ref"], np.nan),
+                  label="bypass / junction", **BYPASS_STYLE)
+    for i, obstacle in enumerate(scenario.obstacles):
+        # one legend entry for the obstacles and one for their zones
+        solid = {"label": "obstacle"} if i == 0 else {}
+        zone = {"label": f"danger zone (+{margin:g} m)"} if i == 0 else {}
         if isinstance(obstacle, Circle):
-            axes.add_patch(CirclePatch(obstacle.center_m, obstacle.radius_m, **OBSTACLE_STYLE))
-            axes.add_patch(CirclePatch(obstacle.center_m, obstacle.radius_m + margin, **ZONE_STYLE))
+            axes.add_patch(CirclePatch(obstacle.center_m, obstacle.radius_m, **OBSTACLE_STYLE, **solid))
+            axes.add_patch(CirclePatch(obstacle.center_m, obstacle.radius_m + margin, **ZONE_STYLE, **zone))
         else:
-            axes.add_patch(PolygonPatch(obstacle.vertices_m, closed=True, **OBSTACLE_STYLE))
-            axes.add_patch(PolygonPatch(obstacle.zone_polygon(margin), closed=True, **ZONE_STYLE))
+            axes.add_patch(PolygonPatch(obstacle.vertices_m, closed=True, **OBSTACLE_STYLE, **solid))
+            axes.add_patch(PolygonPatch(obstacle.zone_polygon(margin), closed=True, **ZONE_STYLE, **zone))
+    inside = np.flatnonzero(clearance(log, scenario.obstacles) < 0.0)
+    if inside.size:  # where the car first entered an obstacle
+        k = int(inside[0])
+        axes.plot(plant["x"][k], plant["y"][k], label=f"collision (t = {plant['t'][k]:.2f} s)", **COLLISION_STYLE)
     if planner["tau"][0] != 0.0:  # synchronised at start: the point of the reference it chose
         x0, y0, _, _ = reference(t[0] + planner["tau"][0])
         axes.plot(x0, y0, "o", color="cyan", markersize=6, label="synchronised point")
@@ -74,9 +91,10 @@ def figures(log: Log) -> dict:
     """The paper's figure set of a run, by name."""
     plant, planner = log["/plant"], log["/planner"]
     t = plant["t"]
+    x_original, y_original = from_record(log.metadata["scenario"]).reference.positions(t + planner["tau"])
     return {
-        "x": _time_figure(t, plant["x"], "x", "m", planner["x_ref"], "x_ref"),
-        "y": _time_figure(t, plant["y"], "y", "m", planner["y_ref"], "y_ref"),
+        "x": _time_figure(t, plant["x"], "x", "m", planner["x_ref"], "x_ref", x_original),
+        "y": _time_figure(t, plant["y"], "y", "m", planner["y_ref"], "y_ref", y_original),
         "xy": _plane(log),
         "u1": _time_figure(t, plant["u1"], "u1", "m/s", planner["u1_ref"], "u1_ref"),
         "u2": _time_figure(t, plant["u2"], "u2", "rad", planner["u2_ref"], "u2_ref"),

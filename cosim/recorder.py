@@ -45,9 +45,10 @@ class SignalRecorder:
 
     def stop(self, error: str | None) -> None:
         for name, rows in self._rows.items():
-            columns = {}
-            for i, field in enumerate(self._names.get(name, [])):
-                values = [row[i] for row in rows]
-                columns[field] = values if any(isinstance(v, str) for v in values) else np.array(values, dtype=float)
+            names = self._names.get(name, [])
+            columns = {field: np.array([], dtype=float) for field in names}
+            # a signal keeps its type for the whole run: strings (modes, detections) or numbers
+            for field, values in zip(names, zip(*rows)):
+                columns[field] = list(values) if isinstance(values[0], str) else np.array(values, dtype=float)
             self.log.signals[f"/{name}"] = columns
             self.log.log_times[f"/{name}"] = np.arange(len(rows), dtype=np.int64) * self.step_ns

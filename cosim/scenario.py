@@ -8,6 +8,7 @@ names the key and the problem.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 import tomllib
@@ -241,10 +242,16 @@ def _variant(value, where: str):
     return _table(family[kind], value, where, ignore={"kind"})
 
 
+@functools.cache
+def _hints(cls) -> dict:
+    """The field types of a scenario dataclass (typing evaluates them from strings: once each)."""
+    return typing.get_type_hints(cls)
+
+
 def _table(cls, value, where: str, ignore=frozenset()):
     if not isinstance(value, dict):
         raise ScenarioError(f"{where}: expected a table, got {_type_name(value)} {value!r}")
-    hints = typing.get_type_hints(cls)
+    hints = _hints(cls)
     known = {f.name for f in dataclasses.fields(cls)}
     for key in value:
         if key not in known and key not in ignore:

@@ -98,18 +98,22 @@ class RunResult:
 
 
 class Pacer:
-    """Observer that holds each step back to real time (times `speed`), for a live view."""
+    """Observer that holds the run back to real time (times `speed`), for a live view.
 
-    def __init__(self, speed: float = 1.0):
-        self.speed = speed
+    It sleeps only once the run is `batch_s` ahead of the clock, so steps run in bursts of
+    about batch_s / step: a step right after a sleep runs on cold caches, and sleeping before
+    every step would make the controllers' timing column measure the wake-up, not the work."""
+
+    def __init__(self, speed: float = 1.0, batch_s: float = 0.1):
+        self.speed, self.batch_s = speed, batch_s
 
     def start(self, execution) -> None:
         self.started = time.monotonic()
 
     def observe(self, k: int, t: float, signals) -> None:
-        delay = self.started + t / self.speed - time.monotonic()
-        if delay > 0:
-            time.sleep(delay)
+        ahead = self.started + t / self.speed - time.monotonic()
+        if ahead >= self.batch_s:
+            time.sleep(ahead)
 
     def stop(self, error) -> None:
         pass

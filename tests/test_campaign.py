@@ -29,7 +29,7 @@ def campaigns(tmp_path_factory, fmus):
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                       dashboard_address=None) as cluster:
         engines = (("one", ["--workers", "1"]), ("two", ["--workers", "2"]),
-                   ("dask", ["--workers", "2", "--dask", cluster.scheduler_address]),
+                   ("dask", ["--workers", "1", "--dask", cluster.scheduler_address]),  # the cluster says 2
                    ("dask-local", ["--workers", "2", "--dask", "local"]))
         for label, engine in engines:
             outs[label] = folder / label
@@ -43,6 +43,7 @@ def test_the_same_table_with_1_worker_2_workers_and_dask(campaigns):
     assert tables["one"] == tables["two"] == tables["dask"] == tables["dask-local"]
     summary = json.loads((campaigns["dask"] / "summary.json").read_text())
     assert summary["engine"].startswith("dask tcp://127.0.0.1:")
+    assert summary["workers"] == 2  # the cluster's own count, not --workers
     rows = read_table(campaigns["one"] / "runs.csv")
     assert [int(r["run"]) for r in rows] == list(range(6))
     assert len({r["noise.seed"] for r in rows}) == 6  # each run its own seeds

@@ -122,3 +122,34 @@ def test_replay_cli_on_a_golden_log(tmp_path, fmus):
         result = cosim("replay", GOLDEN_LOG, "--out", tmp_path / "replayed.mcap", *extra)
         assert result.returncode == 0, result.stdout + result.stderr
         assert "within tolerance" in result.stdout
+
+
+@pytest.mark.parametrize("options, words", [
+    (["--tol", "/plant.nosuch=1"], "channel /plant has no field 'nosuch'"),
+    (["--tol", "/plnt.x=1"], "no channel '/plnt'"),
+    (["--tol", "/planner.mode=1"], "strings, which must be equal"),
+    (["--rtol", "-1"], "rtol = -1.0: must be a finite number >= 0"),
+    (["--atol", "nan"], "atol = nan: must be a finite number >= 0"),
+    (["--atol", "inf"], "atol = inf: must be a finite number >= 0"),
+])
+def test_compare_refuses_unknown_signals_and_bad_tolerances(options, words):
+    result = cosim("compare", GOLDEN_LOG, GOLDEN_LOG, *options)
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert result.stderr.count("\n") == 1 and words in result.stderr, result.stderr
+
+
+def test_replay_refuses_a_misspelt_tolerance_before_it_runs(tmp_path):
+    result = cosim("replay", GOLDEN_LOG, "--controllers-only", "--tol", "/controler.u2=1e-6",
+                   "--out", tmp_path / "r.mcap")
+    assert result.returncode == 2 and "no channel '/controler'" in result.stderr
+    assert not (tmp_path / "r.mcap").exists()
+
+
+def test_assert_log_matches_refuses_a_misspelt_signal():
+    from cosim.testing import assert_log_matches
+
+    with pytest.raises(ValueError, match="no channel '/controler'"):
+        assert_log_matches(GOLDEN_LOG, GOLDEN_LOG, tolerances={"/controler.u2": 1e-6})
+    with pytest.raises(ValueError, match="must be a finite number >= 0"):
+        assert_log_matches(GOLDEN_LOG, GOLDEN_LOG, rtol=-1.0)
+    assert_log_matches(GOLDEN_LOG, GOLDEN_LOG, tolerances={"/controller.u2": 1e-6})  # a real signal is fine

@@ -89,3 +89,48 @@ def test_without_the_option_nothing_listens(tmp_path, fmus, monkeypatch):
     monkeypatch.setattr(system, "McapLogger", LoggerAndProbe)
     system.run(parse(SHORT, "short"), SHORT, tmp_path / "quiet.mcap", fmu=fmus[2])
     assert refused == [True]
+
+
+def test_the_pacer_keeps_real_time_in_bursts(monkeypatch):
+    """It sleeps about once per 0.1 s of simulated time, never lets the run get ahead by more,
+    and never sleeps before every step (the controllers' timing would then measure the wake-up)."""
+    from cosim import system
+
+    clock = {"now": 100.0}
+    sleeps = []
+    monkeypatch.setattr(system.time, "monotonic", lambda: clock["now"])
+
+    def sleep(seconds):
+        sleeps.append(seconds)
+        clock["now"] += seconds
+
+    monkeypatch.setattr(system.time, "sleep", sleep)
+    pacer = system.Pacer()
+    pacer.start(None)
+    for k in range(401):  # 4 s of 10 ms steps, each taking 30 us of work
+        pacer.observe(k, k * 0.01, {})
+        clock["now"] += 30e-6
+        assert k * 0.01 - (clock["now"] - 100.0) < 0.1 + 0.01 + 1e-9  # never far ahead of the clock
+    assert 35 <= len(sleeps) <= 41
+    assert clock["now"] - 100.0 >= 3.9
+
+
+def test_the_server_speaks_the_sdk_subprotocol_only(tmp_path):
+    """foxglove-sdk's server offers `foxglove.sdk.v1`; a client that offers only the older name
+    `foxglove.websocket.v1` is refused with HTTP 400 (the README says which viewers that is)."""
+    import foxglove
+
+    server = foxglove.start_server(name="probe", host="127.0.0.1", port=0)
+
+    async def connect(subprotocol):
+        try:
+            async with websockets.connect(f"ws://127.0.0.1:{server.port}", subprotocols=[subprotocol]) as ws:
+                return ws.subprotocol, json.loads(await asyncio.wait_for(ws.recv(), 5))["op"]
+        except websockets.InvalidStatus as error:
+            return error.response.status_code, None
+
+    try:
+        assert asyncio.run(connect("foxglove.sdk.v1")) == ("foxglove.sdk.v1", "serverInfo")
+        assert asyncio.run(connect("foxglove.websocket.v1")) == (400, None)
+    finally:
+        server.stop()

@@ -86,7 +86,7 @@ def _layout_paths(layout) -> set[str]:
 
 
 def test_every_path_of_the_layout_exists_in_the_logs(scene_runs):
-    layout = json.loads((ROOT / "foxglove" / "layout.json").read_text())
+    layout = json.loads((ROOT / "cosim" / "layout.json").read_text())
     log = scene_runs["heol_nominal"]
     paths = _layout_paths(layout)
     assert paths, "the layout names no topic"
@@ -142,3 +142,56 @@ def test_plot_cli(tmp_path, scene_runs):
     assert result.returncode == 0, result.stderr
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == sorted(f"{n}.png" for n in
                                                                           ("x", "y", "xy", "u1", "u2", "p"))
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    yield
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
+
+
+def test_the_plane_shows_the_bypass_above_the_car_and_names_obstacles_and_zones(scene_runs):
+    from cosim.plots import figures
+
+    plane = figures(scene_runs["heol_nominal"])["xy"].axes[0]
+    lines = {line.get_label(): line for line in plane.get_lines()}
+    assert lines["bypass / junction"].get_zorder() > lines["car"].get_zorder()
+    legend = [text.get_text() for text in plane.get_legend().get_texts()]
+    assert {"reference", "car", "bypass / junction", "obstacle", "danger zone (+0.5 m)"} <= set(legend)
+    assert not any(label.startswith("collision") for label in legend)
+
+
+def test_y_and_x_show_the_original_and_the_active_reference(scene_runs):
+    import numpy as np
+
+    from cosim.plots import figures
+
+    log = scene_runs["heol_nominal"]
+    drawn = figures(log)
+    for name in ("x", "y"):
+        lines = {line.get_label(): line for line in drawn[name].axes[0].get_lines()}
+        original, active = lines[f"{name}_ref original (t + tau)"], lines[f"{name}_ref active"]
+        assert np.array_equal(active.get_ydata(), log["/planner"][f"{name}_ref"])
+        differs = np.abs(np.asarray(original.get_ydata()) - np.asarray(active.get_ydata()))
+        bypassing = np.array([m != "tracking" for m in log["/planner"]["mode"]])
+        assert differs[bypassing].max() > 0.5 if name == "y" else True  # the bypass leaves the original
+        assert differs[~bypassing].max() < 1e-9
+
+
+def test_a_collision_is_marked_where_it_happens(scene_runs):
+    import copy
+    import json
+
+    from cosim.plots import figures
+
+    log = copy.deepcopy(scene_runs["heol_nominal"])
+    x, y = log["/plant"]["x"][500], log["/plant"]["y"][500]  # t = 5 s: put an obstacle there
+    log.metadata["scenario"]["obstacles"] = json.dumps([{"kind": "circle", "center_m": [x, y], "radius_m": 0.2}])
+    plane = figures(log)["xy"].axes[0]
+    marks = [line for line in plane.get_lines() if line.get_label().startswith("collision")]
+    assert len(marks) == 1
+    (mx,), (my,) = marks[0].get_xdata(), marks[0].get_ydata()
+    assert abs(mx - x) <= 0.25 and abs(my - y) <= 0.25  # the first step inside the obstacle, before t = 5 s
+    assert "t = 4." in marks[0].get_label()

@@ -11,7 +11,7 @@ ROOT = Path(__file__).parent.parent
 # Top-level folders of the tree: a path that starts with one of them must exist (scenario files
 # and logs named in examples are the user's, not the tree's).
 EXAMPLES = (".toml", ".mcap")
-TOP = ("bench", "controllers", "cosim", "docs", "fmu_plant", "foxglove", "logs", "scenarios", "tests")
+TOP = ("bench", "controllers", "cosim", "docs", "fmu_plant", "logs", "scenarios", "tests")
 PATH = re.compile(r"(?<![\w/.$<{*-])((?:\.\./)*(?:[A-Za-z_][\w.-]*/)*[A-Za-z_][\w-]*\.(?:md|py|toml|json|c|h|html|png|mcap))\b")
 
 
