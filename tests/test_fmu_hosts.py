@@ -94,13 +94,18 @@ def test_a_state_stored_before_an_error_restarts_the_run(fmu_path):
     assert restarted == uninterrupted
 
 
-def test_a_state_set_into_a_fresh_instance_resumes_stepping(fmu_path):
+def _state_at_3_s(fmu_path) -> tuple[bytes, list]:
+    """A serialized state taken at t = 3 s, and the outputs of the steps from 3 to 4 s after it."""
     with Fmu(fmu_path) as fmu:
         fmu.initialize(0.0, NOISY)
         run(None, 300, fmu=fmu)
         blob = fmu.serialize_state(state := fmu.get_state())
         fmu.free_state(state)
-        expected = _run_between(fmu, 300, 400)
+        return blob, _run_between(fmu, 300, 400)
+
+
+def test_a_state_set_into_a_fresh_instance_resumes_stepping(fmu_path):
+    blob, expected = _state_at_3_s(fmu_path)
     with Fmu(fmu_path) as fresh:  # instantiated only: no initialization
         state = fresh.deserialize_state(blob)
         fresh.set_state(state)
@@ -109,12 +114,7 @@ def test_a_state_set_into_a_fresh_instance_resumes_stepping(fmu_path):
 
 
 def test_a_state_set_during_initialization_survives_exit_initialization(fmu_path):
-    with Fmu(fmu_path) as fmu:
-        fmu.initialize(0.0, NOISY)
-        run(None, 300, fmu=fmu)
-        blob = fmu.serialize_state(state := fmu.get_state())
-        fmu.free_state(state)
-        expected = _run_between(fmu, 300, 400)
+    blob, expected = _state_at_3_s(fmu_path)
     with Fmu(fmu_path) as other:
         if other.fmi_version == 2:
             other._call(other.raw.setupExperiment, startTime=0.0)
