@@ -57,6 +57,11 @@ class AlgebraicEstimator:
         self._row = [0.0] * (2 * channels)
         self._count = 0
 
+    @property
+    def full(self) -> bool:
+        """Whether the window holds N + 1 samples (before that, estimate returns 0)."""
+        return self._count > self.n
+
     def estimate(self, y_k) -> list[float]:
         """Take the samples y_k (one per channel) and return Fhat_k (one per channel)."""
         rows = self.n + 1

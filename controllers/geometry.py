@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
 POSITIVE = {"min_exclusive": 0.0}
 
 Point = tuple[float, float]
@@ -199,3 +201,66 @@ def obstacle_from_dict(data: dict):
     if "vertices_m" in fields:
         fields["vertices_m"] = tuple(tuple(v) for v in fields["vertices_m"])
     return OBSTACLES[fields["kind"]](**fields)
+
+
+def escape_point(p: Point, zone: list[Point], clearance: float = 0.02) -> Point:
+    """The nearest point outside a convex CCW zone polygon from p inside it: p projected on the
+    nearest edge, pushed `clearance` beyond it along that edge's outward normal."""
+    best = None
+    n = len(zone)
+    for i in range(n):
+        a, b = zone[i], zone[(i + 1) % n]
+        ex, ey = b[0] - a[0], b[1] - a[1]
+        length = math.hypot(ex, ey)
+        if length == 0.0:
+            continue
+        s = max(0.0, min(length, ((p[0] - a[0]) * ex + (p[1] - a[1]) * ey) / length))
+        foot = (a[0] + s * ex / length, a[1] + s * ey / length)
+        d = math.hypot(p[0] - foot[0], p[1] - foot[1])
+        if best is None or d < best[0]:
+            best = (d, foot, (ey / length, -ex / length))  # outward normal of a CCW edge
+    _, foot, normal = best
+    return foot[0] + clearance * normal[0], foot[1] + clearance * normal[1]
+
+
+def vertical_extent(zone: list[Point], x):
+    """The bottom and top of a convex polygon along the vertical lines at x (arrays; +inf and
+    -inf where a line misses the polygon)."""
+    x = np.asarray(x, dtype=float)
+    bottom, top = np.full(x.shape, np.inf), np.full(x.shape, -np.inf)
+    n = len(zone)
+    for i in range(n):
+        (ax, ay), (bx, by) = zone[i], zone[(i + 1) % n]
+        if ax == bx:
+            continue
+        inside = (x >= min(ax, bx)) & (x <= max(ax, bx))
+        y = ay + (x[inside] - ax) * (by - ay) / (bx - ax)
+        bottom[inside] = np.minimum(bottom[inside], y)
+        top[inside] = np.maximum(top[inside], y)
+    return bottom, top
+
+
+def lipschitz_below(x, ceiling, slope: float):
+    """The highest function below `ceiling` whose slope stays within +-slope (x increasing):
+
+        E(x_i) = min over j of ( ceiling_j + slope |x_i - x_j| ),
+
+    in two passes of running minima (forward: slope x_i + min_{j<=i} (c_j - slope x_j);
+    backward: -slope x_i + min_{j>=i} (c_j + slope x_j))."""
+    x, c = np.asarray(x, dtype=float), np.asarray(ceiling, dtype=float)
+    forward = slope * x + np.minimum.accumulate(c - slope * x)
+    backward = -slope * x + np.minimum.accumulate((c + slope * x)[::-1])[::-1]
+    return np.minimum(forward, backward)
+
+
+def collinear_free(points: list[Point], tolerance: float = 1e-4) -> list[Point]:
+    """The polyline without the points that lie on the segment between their neighbours."""
+    kept = [points[0]]
+    for i in range(1, len(points) - 1):
+        a, p, b = kept[-1], points[i], points[i + 1]
+        ex, ey = b[0] - a[0], b[1] - a[1]
+        length = math.hypot(ex, ey)
+        if length == 0.0 or abs(ex * (p[1] - a[1]) - ey * (p[0] - a[0])) / length > tolerance:
+            kept.append(p)
+    kept.append(points[-1])
+    return kept

@@ -9,6 +9,9 @@ Modes (the `mode` output):
 - ``rejoin``: the last tangent of the bypass, back onto the original reference, and the
   junction that joins the car to a synchronised reference.
 
+A car that starts in a danger zone, or is pushed deep into one while tracking, first leaves it
+(see _taut_detour and _limited_detour), then goes round it as above.
+
 Synchronisation (docs/algorithms.md section 5): at start, when the car is farther than the threshold
 from its reference and synchronisation is enabled; and at the end of every bypass when the car
 is farther than the threshold from the rejoin point. Otherwise the reference continues from the
@@ -25,13 +28,17 @@ import numpy as np
 
 from controllers.geometry import (
     bypass_chains,
+    collinear_free,
     convex_hull,
     cumulative_lengths,
+    escape_point,
+    lipschitz_below,
     obstacle_from_dict,
     point_at,
     polygon_distance,
     polyline_length,
     segment_crosses,
+    vertical_extent,
 )
 from controllers.synchronisation import synchronise
 
@@ -81,15 +88,22 @@ class Planner:
 
     def __init__(self, reference, ts: float, margin_m: float = 0.5, side: str = "shorter",
                  sync_enabled: bool = False, sync_threshold_m: float = 0.5, sync_window_s: float = 5.0,
-                 lead_m: float = 2.0, horizon_s: float = 20.0, name: str = "planner"):
+                 lead_m: float = 2.0, horizon_s: float = 20.0, heading_limit_rad: float | None = None,
+                 name: str = "planner"):
+        """heading_limit_rad: the largest |heading| of a bypass, for a tracker that cannot turn
+        further (MFPC); None for a tracker without such a limit (the taut string is used)."""
         if side not in ("shorter", "left", "right"):
             raise ValueError(f"side {side!r} must be 'shorter', 'left' or 'right'")
+        if heading_limit_rad is not None and not 0.0 < heading_limit_rad < math.pi / 2:
+            raise ValueError(f"heading limit {heading_limit_rad} rad must be inside (0, pi/2)")
         self.name = name
         self.reference, self.ts = reference, ts
         self.margin, self.side, self.lead, self.horizon = margin_m, side, lead_m, horizon_s
+        self.heading_limit = heading_limit_rad
         self.sync_enabled, self.sync_threshold, self.sync_window = sync_enabled, sync_threshold_m, sync_window_s
         self.tau = 0.0
         self.zones: dict[int, list] = {}  # danger-zone polygons of the detected obstacles, by id
+        self.obstacles: dict[int, object] = {}  # the detected obstacles, by id
         self.handled: set[int] = set()  # obstacles bypassed, or not on the reference's way
         self.bypass: Bypass | None = None
         self.junction: Junction | None = None
@@ -132,7 +146,8 @@ class Planner:
         new = False
         for item in json.loads(detected):
             if item["id"] not in self.zones:
-                self.zones[item["id"]] = obstacle_from_dict(item).zone_polygon(self.margin)
+                self.obstacles[item["id"]] = obstacle_from_dict(item)
+                self.zones[item["id"]] = self.obstacles[item["id"]].zone_polygon(self.margin)
                 new = True
         return new
 
@@ -162,12 +177,13 @@ class Planner:
 
     def _plan(self, t: float, position, r_from: float | None = None, start_point=None) -> None:
         """Plan a bypass of the first detected zone that the reference crosses ahead of r_from
-        (default: the current reference time).
+        (default: the current reference time), or that holds the car.
 
-        The detour leaves the reference `lead` before the zone (or at once when that point is
-        passed) and rejoins it `lead` after. When it is replanned during a bypass it starts at
-        `start_point`, the current active reference point. Zones that the detour would cross
-        join the bypassed cluster, and the detour goes round the convex hull of the cluster.
+        Zones that the detour would cross join the bypassed cluster, and the detour goes round
+        the convex hull of the cluster. When it is replanned during a bypass it starts at
+        `start_point`, the current active reference point. The detour is a taut string
+        (_taut_detour) for a tracker with no heading limit, else the heading-limited detour
+        (_limited_detour).
         """
         r_now = t + self.tau if r_from is None else r_from
         candidates = []
@@ -175,10 +191,12 @@ class Planner:
             if obstacle_id in self.handled:
                 continue
             crossing = self._crossing(polygon, r_now)
-            if crossing is None:
-                self.handled.add(obstacle_id)  # not on the way (a detour that meets it goes round it)
-            else:
+            if crossing is not None:
                 candidates.append((crossing[0], obstacle_id))
+            elif polygon_distance(position, polygon) < 0.0:
+                candidates.append((r_now, obstacle_id))  # the car is in the zone: it leaves it first
+            else:
+                self.handled.add(obstacle_id)  # not on the way (a detour that meets it goes round it)
         if not candidates:
             self.bypass = None
             return
@@ -187,20 +205,12 @@ class Planner:
         for _ in range(len(self.zones)):
             hull = convex_hull([p for i in cluster for p in self.zones[i]])
             entry, exit_ = self._crossing(hull, r_now) or (r_now, r_now)
-            # at least one sample outside the zone on each side, even with no lead
-            r_a = max(r_now, entry - max(self.lead / self._speed(entry), self.ts))
-            r_b = exit_ + max(self.lead / self._speed(exit_), self.ts)
-            a = start_point if start_point is not None else self._position(r_a)
-            if polygon_distance(a, hull) <= 0.0:  # seen too late: leave from the car's position
-                a = position
-            if polygon_distance(a, hull) <= 0.0:
-                self.handled |= cluster  # inside the zone already: nothing sensible to plan
-                self.bypass = None
-                return
-            left, right = bypass_chains(a, self._position(r_b), hull)
-            side = self.side if self.side != "shorter" else (
-                "left" if polyline_length(left) <= polyline_length(right) else "right")
-            path = left if side == "left" else right
+            detour = None
+            if self.heading_limit is not None and start_point is None:
+                detour = self._limited_detour(r_now, position, cluster)
+            if detour is None:
+                detour = self._taut_detour(r_now, entry, exit_, position, start_point, hull)
+            path, side, r_a, r_b, starts_now = detour
             crossed = {i for i, polygon in self.zones.items() if i not in cluster and any(
                 segment_crosses(p, q, polygon) for p, q in zip(path, path[1:]))}
             if not crossed:
@@ -209,10 +219,107 @@ class Planner:
         cumulative = cumulative_lengths(path)
         speed = self._reference_length(r_a, r_b) / (r_b - r_a)
         self.handled |= cluster
-        starts_now = start_point is not None or a is position
         self.bypass = Bypass(path=path, cumulative=cumulative, rejoin_s=cumulative[-2], speed=speed,
                              r_start=r_a, r_low=r_now if start_point is not None else r_a, t_b=r_b, side=side,
-                             obstacle=first, started_t=t if starts_now else None)
+                             obstacle=first, started_t=t if starts_now or start_point is not None else None)
+
+    def _taut_detour(self, r_now: float, entry: float, exit_: float, position, start_point, hull):
+        """The taut string (tangent - boundary - tangent) round the hull, from a point `lead`
+        before it on the reference (or from the car, when that point is passed or in the zone,
+        or from `start_point`) to a point `lead` after it; the shorter side, or the planner's.
+        A car inside the zone first leaves it by the shortest way: straight to the nearest point
+        of the zone's boundary, away from the obstacle (the heading is the plant's input: the car
+        can turn there at once).
+
+        Returns (path, side, r_a, r_b, starts now)."""
+        # at least one sample outside the zone on each side, even with no lead
+        r_a = max(r_now, entry - max(self.lead / self._speed(entry), self.ts))
+        r_b = exit_ + max(self.lead / self._speed(exit_), self.ts)
+        a = start_point if start_point is not None else self._position(r_a)
+        if polygon_distance(a, hull) <= 0.0 or polygon_distance(position, hull) < 0.0:
+            a = position  # seen too late, or the car is in the zone: leave from the car's position
+        escape = []
+        if polygon_distance(a, hull) <= 0.0:
+            escape, a = [a], escape_point(a, hull)
+        b = self._position(r_b)
+        if segment_crosses(a, b, hull):
+            left, right = bypass_chains(a, b, hull)
+            side = self.side if self.side != "shorter" else (
+                "left" if polyline_length(left) <= polyline_length(right) else "right")
+            path = left if side == "left" else right
+        else:
+            path, side = [a, b], self.side if self.side != "shorter" else "right"
+        return escape + path, side, r_a, r_b, bool(escape) or a is position
+
+    def _limited_detour(self, r_now: float, position, cluster):
+        """A detour whose heading stays within +-heading_limit, for a tracker that cannot turn
+        further (MFPC, which also needs x to increase: its references here all have dx/dt > 0).
+
+        With s = tan(heading_limit), a path y(x) whose slope stays in [-s, s] is a heading-limited
+        path. Passing the zone on the right of travel (+x: below) means y <= bottom(x) of the
+        zone, and y <= y_ref(x) elsewhere; the highest such path, the closest to the zone and
+        the reference, is the Lipschitz envelope (geometry.lipschitz_below)
+
+            y(x) = min over x' of ( c(x') + s |x - x'| ),   c = min(y_ref, bottom of the zone),
+
+        which leaves the reference where it must, at slope s, and rejoins it after the zone
+        (on the left, the same above the zone, mirrored). It starts from the reference point at
+        r_now, or from the car when the envelope must leave at once; the path must start there
+        (y(x_start) = y_start), which fails when the zone is too close for slope s. The tries,
+        in order, until one works: the planner's side with half the steepest slope, then with
+        the steepest (tan(heading_limit)); the other side likewise; then the same with a margin
+        of 0.8, 0.6, 0.5, ... 0.1 of the full one, the largest that works (a car that is in the
+        zone leaves it this way).
+        None when no try works: the taut string is used.
+
+        Returns (path, side, r_a, r_b, starts now) or None."""
+        times = r_now + self.ts * np.arange(round(self.horizon / self.ts) + 1)
+        x, y = self.reference.positions(times)
+        if not np.all(np.diff(x) > 0.0):
+            return None
+        steepest = math.tan(self.heading_limit)
+        full = convex_hull([p for i in cluster for p in self.zones[i]])
+        starts = (position,) if polygon_distance(position, full) < 0.0 else (None, position)  # in the zone: from the car
+        preferred = "left" if self.side == "left" else "right"
+        sides = (preferred, "right" if preferred == "left" else "left")
+        for fraction in (1.0, 0.8, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1):
+            hull = full if fraction == 1.0 else convex_hull(
+                [p for i in cluster for p in self.obstacles[i].zone_polygon(fraction * self.margin)])
+            bottom, top = vertical_extent(hull, x)
+            for side in sides:
+                for slope in (0.5 * steepest, steepest):
+                    for car in starts:
+                        detour = self._envelope(times, x, y, bottom, top, side, slope, car)
+                        if detour is not None:
+                            return detour
+        return None
+
+    def _envelope(self, times, x, y, bottom, top, side: str, slope: float, car):
+        """The Lipschitz envelope below (right) or above (left) the zone, from the reference
+        point at times[0] or from the car; see _limited_detour."""
+        sign = 1.0 if side == "right" else -1.0  # the left side is the right side with y -> -y
+        ceiling = np.minimum(sign * y, np.where(sign > 0, bottom, -top))
+        if car is not None:  # the car's position first, then the reference ahead of it
+            ahead = np.flatnonzero(x > car[0] + 1e-9)
+            if not ahead.size:
+                return None
+            times = np.concatenate([[times[0]], times[ahead]])
+            x, y = np.concatenate([[car[0]], x[ahead]]), np.concatenate([[car[1]], y[ahead]])
+            ceiling = np.concatenate([[sign * car[1]], ceiling[ahead]])
+        envelope = lipschitz_below(x, ceiling, slope)
+        if envelope[0] < ceiling[0] - 1e-9:
+            return None  # cannot start here with the slope allowed
+        off = envelope < sign * y - 1e-6  # where the path leaves the reference
+        inside = np.flatnonzero(ceiling < sign * y)  # where the reference is in the zone
+        if not inside.size or (car is None and off[0]):
+            return None
+        ends = np.flatnonzero(~off[inside[0]:])
+        if not ends.size:
+            return None  # no rejoin within the horizon
+        first = 0 if car is not None else max(int(np.flatnonzero(off[:inside[0] + 1])[0]) - 1, 0)
+        last = inside[0] + int(ends[0])
+        path = collinear_free([(float(x[k]), float(sign * envelope[k])) for k in range(first, last + 1)])
+        return path, side, float(times[first]), float(times[last]), car is not None
 
     def _position(self, r: float):
         x, y, _, _ = self.reference(r)
@@ -239,6 +346,8 @@ class Planner:
             self._detected = inputs["detected"]
             if self._learn(self._detected):
                 self._replan(t, position)
+        if self.bypass is None and self._pushed_in(position):
+            self._plan(t, position)  # the car leaves the zone first (_plan), then goes round it
         bypass = self.bypass
         if bypass is not None and bypass.started_t is None and t + self.tau >= bypass.r_start:
             bypass.started_t = t
@@ -254,6 +363,14 @@ class Planner:
         self._finish(t, position)
         x, y, vx, vy, joining = self._active_reference(t)
         return self._output(x, y, vx, vy, "rejoin" if joining else "tracking", -1.0)
+
+    def _pushed_in(self, position) -> bool:
+        """Whether the car, while tracking, is deep in a danger zone (closer to an obstacle than
+        half the margin, so that noise on a zone's edge does not count): that obstacle is no
+        longer handled."""
+        pushed = {i for i, obstacle in self.obstacles.items() if obstacle.distance(position) < 0.5 * self.margin}
+        self.handled -= pushed
+        return bool(pushed)
 
     def _replan(self, t: float, position) -> None:
         """New obstacles: plan, or replan the pending or current bypass if they are in its way."""

@@ -26,7 +26,7 @@ from cosim.errors import require
 from cosim.fmu import Fmu
 from cosim.metrics import compute
 from cosim.plant import PlantBlock
-from cosim.recorder import SignalRecorder
+from cosim.recorder import Log, SignalRecorder
 from cosim.scenario import Scenario, ScenarioError, from_dict, to_dict, to_record
 from cosim.system import controller_ns, plant_parameters, system
 
@@ -74,12 +74,12 @@ def _set(data, path: list[str], value: float, key: str) -> None:
             raise ScenarioError(f"--vary {key}: {'.'.join(path[:i + 1])} does not exist")
 
 
-def _plain(value):
+def plain(value):
     """to_dict's tuples as lists, so that nested values can be set."""
     if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
+        return {k: plain(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
+        return [plain(v) for v in value]
     return value
 
 
@@ -89,7 +89,7 @@ def run_scenario(base: Scenario, campaign_seed: int, index: int, varies: list[Va
     drawn = {"disturbance.seed": int(rng.integers(0, SEED_LIMIT)), "noise.seed": int(rng.integers(0, SEED_LIMIT))}
     for vary in varies:
         drawn[vary.key] = float(rng.uniform(vary.low, vary.high))
-    data = _plain(to_dict(base))
+    data = plain(to_dict(base))
     if "start" not in data and "start." in " ".join(drawn):
         x, y = base.start_position()
         data["start"] = {"x_m": x, "y_m": y}
@@ -116,9 +116,9 @@ def _fmu_file(fmu) -> Path:
     return _files[digest]
 
 
-def simulate(scenario: Scenario, fmu) -> tuple[dict, dict]:
-    """Run a scenario with no log: its metrics, and its wall times (kept out of the deterministic
-    metrics): the controllers' median and mean us per step, and the stepping loop's seconds."""
+def record(scenario: Scenario, fmu) -> tuple[Log, dict]:
+    """Run a scenario with no log file: its signals in memory, and its wall times (kept out of
+    the deterministic results): the controllers' median and mean us per step, the loop's seconds."""
     path = str(_fmu_file(fmu))
     if path not in _instances:
         _instances[path] = Fmu(path, instance_name="plant")
@@ -128,8 +128,13 @@ def simulate(scenario: Scenario, fmu) -> tuple[dict, dict]:
     execution.run()
     loop_s = time.perf_counter() - started
     micros = controller_ns(execution) / 1000.0
-    return compute(recorder.log).as_dict(), {"median": float(np.median(micros)), "mean": float(np.mean(micros)),
-                                             "loop_s": loop_s}
+    return recorder.log, {"median": float(np.median(micros)), "mean": float(np.mean(micros)), "loop_s": loop_s}
+
+
+def simulate(scenario: Scenario, fmu) -> tuple[dict, dict]:
+    """Run a scenario with no log file: its metrics, and its wall times (see record)."""
+    log, timing = record(scenario, fmu)
+    return compute(log).as_dict(), timing
 
 
 def run_task(task) -> tuple[dict, dict]:
@@ -145,7 +150,7 @@ def run_task(task) -> tuple[dict, dict]:
 
 
 def tasks(base: Scenario, runs: int, campaign_seed: int, varies: list[Vary], fmu) -> list:
-    data = _plain(to_dict(base))
+    data = plain(to_dict(base))
     return [(data, campaign_seed, i, list(varies), fmu) for i in range(runs)]
 
 

@@ -55,7 +55,8 @@ class Heol:
 @dataclass(frozen=True)
 class Mfpc:
     """Model-free predictive control: ultra-local model dz/dt = F + alpha u per axis, cost
-    q e^2 + r u^2 on a receding horizon H, estimator window T, |u2| <= u2_limit_rad."""
+    q e^2 + r u^2 on a receding horizon H, estimator window T, |u2| <= u2_limit_rad, and
+    u1 >= u1_min_m_per_s (it never reverses)."""
 
     kind: Literal["mfpc"] = "mfpc"
     alpha_x: float = field(default=1.0, metadata=POSITIVE)
@@ -65,6 +66,7 @@ class Mfpc:
     weight_r: float = field(default=1.0, metadata=POSITIVE)
     window_s: float = field(default=0.3, metadata=POSITIVE)
     u2_limit_rad: float = field(default=1.45, metadata={"min_exclusive": 0.0, "max_exclusive": math.pi / 2})
+    u1_min_m_per_s: float = field(default=0.2, metadata=NON_NEGATIVE)
 
 
 @dataclass(frozen=True)
@@ -293,6 +295,10 @@ def _scenario(scenario: Scenario, where: str) -> Scenario:
     window = getattr(scenario.controller, "window_s", None)
     if window is not None and round(window / step) < 2:
         raise ScenarioError(f"controller.window_s = {window!r}: must span at least 2 steps of {step!r} s")
+    x, y = scenario.start_position()
+    for i, obstacle in enumerate(scenario.obstacles):
+        if obstacle.distance((x, y)) < 0.0:  # a start inside a danger zone is fine: the car escapes
+            raise ScenarioError(f"obstacles[{i}]: the start ({x:g}, {y:g}) m is inside this obstacle")
     return scenario
 
 

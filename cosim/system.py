@@ -4,6 +4,7 @@ observed by the MCAP logger; and one run of it."""
 from __future__ import annotations
 
 import hashlib
+import math
 import json
 import sys
 import time
@@ -53,13 +54,14 @@ def controller_blocks(scenario: Scenario) -> list:
     """The sensor, the planner and the tracker of the scenario: pure blocks, fresh state."""
     ts = scenario.simulation.step_s
     c, avoidance, sync = scenario.controller, scenario.avoidance, scenario.synchronisation
-    side = "shorter"
+    side, heading_limit = "shorter", None
     if isinstance(c, Heol):
         tracker = HeolTracker(c.gain_x_per_s, c.gain_y_per_s, c.window_s, ts)
     elif isinstance(c, Mfpc):
         tracker = MfpcTracker(c.alpha_x, c.alpha_y, c.horizon_s, c.weight_q, c.weight_r, c.window_s,
-                              c.u2_limit_rad, ts)
+                              c.u2_limit_rad, ts, c.u1_min_m_per_s)
         side = "right"  # the u2 constraint: MFPC always passes on the right (docs/algorithms.md section 3)
+        heading_limit = mfpc_path_heading(c.u2_limit_rad)
     elif isinstance(c, PurePursuitSettings):
         tracker = PurePursuit(c.lookahead_s)
     else:
@@ -68,8 +70,20 @@ def controller_blocks(scenario: Scenario) -> list:
                        avoidance.margin_m, c.solve_every_steps)
     sensor = ObstacleSensor(scenario.obstacles, avoidance.sensing_range_m)
     planner = Planner(scenario.reference, ts, margin_m=avoidance.margin_m, side=side, lead_m=avoidance.lead_m,
-                      sync_enabled=sync.enabled, sync_threshold_m=sync.threshold_m, sync_window_s=sync.window_s)
+                      sync_enabled=sync.enabled, sync_threshold_m=sync.threshold_m, sync_window_s=sync.window_s,
+                      heading_limit_rad=heading_limit)
     return [sensor, planner, tracker]
+
+
+def mfpc_path_heading(u2_limit_rad: float) -> float:
+    """The steepest bypass heading the planner may give MFPC: the heading whose slope is
+    PATH_SLOPE_SHARE of the slope MFPC's clamped heading reaches against the paper's worst
+    crosswind (p = -0.5 halves the lateral speed: 0.5 tan(u2_limit)); the rest is left to the
+    feedback. The planner tries half of that slope first."""
+    return math.atan(PATH_SLOPE_SHARE * 0.5 * math.tan(u2_limit_rad))
+
+
+PATH_SLOPE_SHARE = 0.6  # 0.6 x 0.5 x tan(1.45 rad) = 2.47: 68 degrees (51 for half the slope)
 
 
 def _read_member(fmu: Path, name: str) -> bytes | None:

@@ -1,0 +1,132 @@
+"""A robustness campaign over geometries the paper never drew.
+
+Run i of a campaign draws, from numpy's generator seeded with (campaign seed, i) alone:
+
+- one obstacle, a circle or a convex polygon (3 to 6 vertices on a circle), of size (radius or
+  circumradius) uniform in [0.3, 1.5] m, its centre at x uniform in [3, 17] m and within 1.5 m
+  (vertically) of R1 there;
+- a sensing range uniform in [1, 5] m;
+- a start on the path (half the runs) or up to 2 m off it in any direction (never inside the
+  obstacle; inside its danger zone is allowed);
+- synchronisation on or off (half the runs each);
+- the paper's disturbance (p uniform in [-0.5, 0.5], held 1 s) and noise (0.1 m), with fresh
+  seeds.
+
+Every other setting is the bundled heol_perturbed / mfpc_perturbed scenario's. Each run is
+summarised by its clearance, its worst tracking error once the last bypass is over (from 2 s
+after the planner is back to `tracking` for good, or from 2 s if there was no bypass), its peak
+speed and the share of steps with the heading on MFPC's clamp.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from controllers.geometry import obstacle_from_dict
+from cosim import campaign
+from cosim.metrics import clearance, tracking_error
+from cosim.recorder import Log
+from cosim.scenario import Scenario, from_dict, to_dict
+
+CONTROLLERS = ("heol", "mfpc")
+SETTLE_S = 2.0
+
+
+def _polygon(rng, center, size) -> list[list[float]]:
+    n = int(rng.integers(3, 7))
+    # evenly spread, jittered angles: distinct points in cyclic order on a circle, so convex
+    angles = rng.uniform(0.0, 2.0 * math.pi) + 2.0 * math.pi * (np.arange(n) + rng.uniform(-0.3, 0.3, n)) / n
+    return [[center[0] + size * math.cos(a), center[1] + size * math.sin(a)] for a in angles]
+
+
+def draw(base: Scenario, campaign_seed: int, index: int) -> tuple[Scenario, dict]:
+    """The scenario of run `index` and the values drawn for it."""
+    rng = np.random.default_rng([campaign_seed, index])
+    data = campaign.plain(to_dict(base))
+    reference = base.reference
+    while True:
+        xc = float(rng.uniform(3.0, 17.0))
+        _, y_path, _, _ = reference(xc / reference.speed_m_per_s)
+        center = (xc, y_path + float(rng.uniform(-1.5, 1.5)))
+        size = float(rng.uniform(0.3, 1.5))
+        if rng.random() < 0.5:
+            obstacle = {"kind": "circle", "center_m": list(center), "radius_m": size}
+        else:
+            obstacle = {"kind": "polygon", "vertices_m": _polygon(rng, center, size)}
+        x0, y0, _, _ = reference(0.0)
+        if rng.random() < 0.5:
+            start = (x0, y0)
+        else:
+            radius, angle = float(rng.uniform(0.0, 2.0)), float(rng.uniform(0.0, 2.0 * math.pi))
+            start = (x0 + radius * math.cos(angle), y0 + radius * math.sin(angle))
+        data["obstacles"] = [obstacle]
+        data["start"] = {"x_m": start[0], "y_m": start[1]}
+        data["avoidance"]["sensing_range_m"] = float(rng.uniform(1.0, 5.0))
+        data["synchronisation"]["enabled"] = bool(rng.random() < 0.5)
+        data["disturbance"]["seed"] = int(rng.integers(0, campaign.SEED_LIMIT))
+        data["noise"]["seed"] = int(rng.integers(0, campaign.SEED_LIMIT))
+        if obstacle_from_dict(obstacle).distance(start) >= 0.0:  # else draw again
+            break
+    drawn = {"kind": obstacle["kind"], "size_m": size, "center_x_m": center[0], "center_y_m": center[1],
+             "sensing_range_m": data["avoidance"]["sensing_range_m"], "start_x_m": start[0], "start_y_m": start[1],
+             "sync": data["synchronisation"]["enabled"]}
+    return from_dict(data, f"robustness run {index}"), drawn
+
+
+def summarise(log: Log, scenario: Scenario) -> dict:
+    """Clearance, tracking error after the last bypass, peak speed, time on the heading clamp."""
+    plant, planner = log["/plant"], log["/planner"]
+    t = plant["t"]
+    bypassing = np.flatnonzero(np.array([m != "tracking" for m in planner["mode"]]))
+    settled_from = (t[bypassing[-1]] if bypassing.size else 0.0) + SETTLE_S
+    settled = t >= settled_from - 1e-9
+    error = tracking_error(log)
+    limit = getattr(scenario.controller, "u2_limit_rad", None)
+    clamp = float(np.mean(np.abs(plant["u2"]) >= limit - 1e-9)) if limit is not None else float("nan")
+    gap = float(np.min(clearance(log, scenario.obstacles)))
+    return {"clearance_m": gap, "collision": gap < 0.0,
+            "error_after_bypass_m": float(np.max(error[settled])) if settled.any() else float("nan"),
+            "max_u1_m_per_s": float(np.max(plant["u1"])), "min_u1_m_per_s": float(np.min(plant["u1"])),
+            "time_on_clamp": clamp}
+
+
+def base_scenario(controller: str) -> Scenario:
+    from cosim.cli import bundled_scenarios
+    from cosim.scenario import load
+
+    return load(bundled_scenarios()[f"{controller}_perturbed"])[0]
+
+
+def run_task(task) -> dict:
+    """(controller, campaign seed, index, FMU path) -> the run's row."""
+    controller, campaign_seed, index, fmu = task
+    scenario, drawn = draw(base_scenario(controller), campaign_seed, index)
+    log, _ = campaign.record(scenario, fmu)
+    return {"run": index, **drawn, **summarise(log, scenario)}
+
+
+def run(controller: str, runs: int, campaign_seed: int, fmu, workers: int = 2) -> list[dict]:
+    """The rows of `runs` runs, in run order, on `workers` local processes."""
+    tasks = [(controller, campaign_seed, i, str(fmu)) for i in range(runs)]
+    if workers <= 1:
+        return [run_task(task) for task in tasks]
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        return list(pool.map(run_task, tasks, chunksize=max(1, runs // (20 * workers))))
+
+
+def table(rows: list[dict]) -> dict:
+    """The campaign's summary: success rate and the worst of each figure."""
+    finite = [r["error_after_bypass_m"] for r in rows if math.isfinite(r["error_after_bypass_m"])]
+    clamp = [r["time_on_clamp"] for r in rows if math.isfinite(r["time_on_clamp"])]
+    return {"runs": len(rows), "success_rate": float(np.mean([not r["collision"] for r in rows])),
+            "collisions": sum(r["collision"] for r in rows),
+            "worst_clearance_m": min(r["clearance_m"] for r in rows),
+            "worst_error_after_bypass_m": max(finite) if finite else float("nan"),
+            "peak_u1_m_per_s": max(r["max_u1_m_per_s"] for r in rows),
+            "min_u1_m_per_s": min(r["min_u1_m_per_s"] for r in rows),
+            "max_time_on_clamp": max(clamp) if clamp else float("nan"),
+            "median_time_on_clamp": float(np.median(clamp)) if clamp else float("nan")}
