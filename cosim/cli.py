@@ -303,8 +303,10 @@ def command_replay(args) -> int:
 def command_recover(args) -> int:
     from cosim.logfile import recover
 
-    count = recover(args.broken, args.out)
+    count, skipped = recover(args.broken, args.out)
     print(f"{args.out}: {count} messages recovered from {args.broken}")
+    for start, end, why in skipped:
+        print(f"  skipped bytes {start} to {end} ({end - start} bytes): {why}")
     return 0
 
 

@@ -1,21 +1,217 @@
-"""Reading a run's MCAP log back: signals as columns, metadata and attachments."""
+"""Reading a run's MCAP log back, verified: signals as columns, metadata and attachments.
+
+read_log trusts nothing it has not checked. It reads the file from start to end (not through
+the summary's index), and:
+
+- every record's length must fit in what is left of its container (no allocation from a bad
+  length); chunks must have a known compression and their CRC must match; attachments too;
+- the data section's CRC (DataEnd) and the summary's CRC (Footer) must match;
+- the summary must agree with the data: its statistics (counts of messages per channel, of
+  chunks, metadata, attachments) and its chunk, metadata and attachment indexes (offsets,
+  lengths, times);
+- each message must be a JSON object with exactly the fields of its channel's JSON Schema, of
+  the declared types (numbers, null, strings; a boolean is not a number).
+
+Any failure is a LogError: one line naming the file and what is damaged (byte offset, topic,
+log time). recover() goes past damage instead.
+"""
 
 from __future__ import annotations
 
+import json
+import zlib
 from pathlib import Path
-from struct import error as struct_error
 
 import numpy as np
 import orjson
-from mcap.exceptions import McapError
-from mcap.reader import make_reader
-from mcap.records import Attachment, Channel, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
+from mcap.records import Attachment, Channel, Chunk, ChunkIndex, DataEnd, Footer, Message, Metadata, Schema
+from mcap.records import AttachmentIndex, MetadataIndex, Statistics
 from mcap.writer import CompressionType, Writer
-from zstandard import ZstdError as zstd_error
 
 from cosim.errors import LogError
+from cosim.mcap_records import MAGIC, Damage, Framed, chunk_content, next_intact, parse, records_in
 from cosim.recorder import Log
+
+MAX_LOG_BYTES = 4 * 2**30  # a log larger than this is refused before it is read
+_NUMBER = (int, float)
+
+
+class _Checks:
+    """What a channel's messages must look like, from its JSON Schema: field -> allowed types."""
+
+    def __init__(self, schema: Schema | None):
+        self.fields = None
+        if schema is None or schema.encoding != "jsonschema":
+            return
+        try:
+            declared = json.loads(schema.data)
+        except ValueError:
+            return
+        properties = declared.get("properties") if isinstance(declared, dict) else None
+        if isinstance(properties, dict) and properties:
+            self.fields = {name: _types(spec) for name, spec in properties.items()}
+
+    def problem(self, message) -> str | None:
+        if not isinstance(message, dict):
+            return f"the message is {type(message).__name__}, not a JSON object"
+        if self.fields is None:
+            return None
+        if message.keys() != self.fields.keys():
+            missing, extra = sorted(set(self.fields) - set(message)), sorted(set(message) - set(self.fields))
+            return f"fields missing {missing}, unexpected {extra}"
+        for name, allowed in self.fields.items():
+            value = message[name]
+            if type(value) is bool or not isinstance(value, allowed):
+                return f"field {name} = {value!r} is not of its declared type"
+        return None
+
+
+def _types(spec) -> tuple:
+    names = spec.get("type", []) if isinstance(spec, dict) else []
+    names = [names] if isinstance(names, str) else names
+    allowed = {"number": _NUMBER, "integer": (int,), "string": (str,), "null": (type(None),)}
+    return tuple(t for name in names for t in allowed.get(name, (object,))) or (object,)
+
+
+class _Reader:
+    """One linear pass over a log's records, collecting what read_log returns and what the
+    summary must agree with."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        self.log = Log()
+        self.schemas: dict[int, Schema] = {}
+        self.channels: dict[int, tuple[Channel, _Checks, bool]] = {}
+        self.rows: dict[str, list] = {}
+        self.times: dict[str, list[int]] = {}
+        self.counts: dict[int, int] = {}
+        self.chunks: list[tuple[int, int, Chunk]] = []
+        self.metadata_at: list[tuple[int, int, str]] = []
+        self.attachments_at: list[tuple[int, int, Attachment]] = []
+
+    def take(self, framed: Framed) -> None:
+        record = framed.record
+        if isinstance(record, Schema):
+            self.schemas[record.id] = record
+        elif isinstance(record, Channel):
+            schema = self.schemas.get(record.schema_id)
+            scene = schema is not None and schema.name.startswith("foxglove.")
+            self.channels[record.id] = (record, _Checks(schema), scene)
+        elif isinstance(record, Message):
+            self._message(framed.offset, record)
+        elif isinstance(record, Chunk):
+            content = chunk_content(record, framed.offset)
+            for inner in records_in(content, framed.offset):
+                self.take(inner)
+            self.chunks.append((framed.offset, framed.end - framed.offset, record))
+        elif isinstance(record, Metadata):
+            self.log.metadata[record.name] = dict(record.metadata)
+            self.metadata_at.append((framed.offset, framed.end - framed.offset, record.name))
+        elif isinstance(record, Attachment):
+            self.log.attachments[record.name] = bytes(record.data)
+            self.attachments_at.append((framed.offset, framed.end - framed.offset, record))
+
+    def _message(self, offset: int, message: Message) -> None:
+        if message.channel_id not in self.channels:
+            raise Damage(offset, f"a message of unknown channel {message.channel_id}")
+        channel, checks, scene = self.channels[message.channel_id]
+        where = f"{channel.topic} at log time {message.log_time / 1e9:.2f} s"
+        try:
+            decoded = orjson.loads(message.data)
+        except orjson.JSONDecodeError:
+            raise Damage(offset, f"{where}: the message is not JSON") from None
+        problem = checks.problem(decoded)
+        if problem is not None:
+            raise Damage(offset, f"{where}: {problem}")
+        self.counts[message.channel_id] = self.counts.get(message.channel_id, 0) + 1
+        target = self.log.scene if scene else self.rows
+        target.setdefault(channel.topic, []).append(decoded)
+        self.times.setdefault(channel.topic, []).append(message.log_time)
+
+
+def _read_bytes(path: Path) -> bytes:
+    try:
+        size = path.stat().st_size
+        if size > MAX_LOG_BYTES:
+            raise LogError(f"{path}: {size} bytes is more than a log may have ({MAX_LOG_BYTES})")
+        return path.read_bytes()
+    except OSError as error:
+        leftovers = sorted(path.parent.glob(f".{path.name}.*.partial")) if path.parent.is_dir() else []
+        hint = f"; an unfinished run left {leftovers[-1]}: `cosim recover` it" if leftovers else ""
+        raise LogError(f"{path}: cannot be read: {error.strerror or error}{hint}") from None
+
+
+def _data_section(reader: _Reader, data: bytes) -> int:
+    """Take every record up to DataEnd; the offset just past it."""
+    offset = len(MAGIC)
+    limit = len(data) - len(MAGIC)
+    while True:
+        framed = parse(data, offset, limit)
+        if isinstance(framed.record, DataEnd):
+            crc = framed.record.data_section_crc
+            if crc != 0 and crc != zlib.crc32(data[:offset]):
+                raise Damage(offset, "the data section's CRC does not match")
+            return framed.end
+        if isinstance(framed.record, Footer):
+            raise Damage(offset, "the footer comes before the end of the data section")
+        reader.take(framed)
+        offset = framed.end
+
+
+def _summary(reader: _Reader, data: bytes, start: int) -> None:
+    """Check the summary section and the footer against what the data section holds."""
+    limit = len(data) - len(MAGIC)
+    offset, records = start, []
+    while True:
+        framed = parse(data, offset, limit)
+        if isinstance(framed.record, Footer):
+            footer, footer_at = framed.record, offset
+            break
+        records.append(framed)
+        offset = framed.end
+    if framed.end != limit:
+        raise Damage(framed.end, "bytes after the footer")
+    if records and footer.summary_start != start:
+        raise Damage(footer_at, f"the footer puts the summary at byte {footer.summary_start}, it is at {start}")
+    if footer.summary_crc != 0 and footer.summary_crc != zlib.crc32(data[footer.summary_start:footer_at + 9 + 16]):
+        raise Damage(footer_at, "the summary's CRC does not match")
+    chunk_indexes = [f for f in records if isinstance(f.record, ChunkIndex)]
+    if chunk_indexes and len(chunk_indexes) != len(reader.chunks):
+        raise Damage(chunk_indexes[0].offset, f"the summary indexes {len(chunk_indexes)} chunks, "
+                                              f"the data has {len(reader.chunks)}")
+    for framed, (at, length, chunk) in zip(chunk_indexes, reader.chunks):
+        index = framed.record
+        if (index.chunk_start_offset, index.chunk_length, index.message_start_time, index.message_end_time,
+                index.compression, index.compressed_size, index.uncompressed_size) != (
+                at, length, chunk.message_start_time, chunk.message_end_time, chunk.compression, len(chunk.data),
+                chunk.uncompressed_size):
+            raise Damage(framed.offset, f"the summary's index of the chunk at byte {at} disagrees with the chunk")
+    _check_index(records, MetadataIndex, [(at, length, name) for at, length, name in reader.metadata_at],
+                 lambda r: (r.offset, r.length, r.name), "metadata")
+    _check_index(records, AttachmentIndex, [(at, length, a.name) for at, length, a in reader.attachments_at],
+                 lambda r: (r.offset, r.length, r.name), "attachment")
+    for framed in records:
+        if isinstance(framed.record, Statistics):
+            _check_statistics(framed, reader)
+
+
+def _check_index(records, kind, actual, key, what: str) -> None:
+    indexes = [f for f in records if isinstance(f.record, kind)]
+    if indexes and [key(f.record) for f in indexes] != actual:
+        raise Damage(indexes[0].offset, f"the summary's {what} index disagrees with the data")
+
+
+def _check_statistics(framed: Framed, reader: _Reader) -> None:
+    stats = framed.record
+    counted = {"messages": (stats.message_count, sum(reader.counts.values())),
+               "chunks": (stats.chunk_count, len(reader.chunks)),
+               "metadata": (stats.metadata_count, len(reader.metadata_at)),
+               "attachments": (stats.attachment_count, len(reader.attachments_at))}
+    for what, (said, found) in counted.items():
+        if said != found:
+            raise Damage(framed.offset, f"the summary counts {said} {what}, the data has {found}")
+    if {k: v for k, v in stats.channel_message_counts.items() if v} != reader.counts:
+        raise Damage(framed.offset, "the summary's message counts per channel disagree with the data")
 
 
 def _columns(messages: list[dict]) -> dict[str, object]:
@@ -29,69 +225,72 @@ def _columns(messages: list[dict]) -> dict[str, object]:
     return columns
 
 
-def _open_indexed(path: Path, stream):
-    """The indexed reader of a finished MCAP file, or a LogError that says what is wrong."""
-    head = stream.read(8)
-    stream.seek(0)
-    if head != b"\x89MCAP0\r\n":
-        raise LogError(f"{path}: not an MCAP file")
-    reader = make_reader(stream)
-    try:
-        summary = reader.get_summary()
-    except (McapError, ValueError, EOFError, struct_error):
-        summary = None
-    if summary is None:
-        raise LogError(f"{path}: the file is truncated or was not finished (no summary); "
-                       f"run `cosim recover {path} RECOVERED.mcap` and use the recovered file")
-    return reader
-
-
 def read_log(path: str | Path) -> Log:
+    """The verified content of a finished log (see the module's docstring)."""
     path = Path(path)
-    log = Log()
-    rows: dict[str, list[dict]] = {}
-    times: dict[str, list[int]] = {}
+    data = _read_bytes(path)
+    if not data.startswith(MAGIC):
+        raise LogError(f"{path}: not an MCAP file")
+    if len(data) < 2 * len(MAGIC) or not data.endswith(MAGIC):
+        raise LogError(f"{path}: the file is truncated or was not finished (no footer); "
+                       f"run `cosim recover {path} RECOVERED.mcap` and use the recovered file")
+    reader = _Reader(path)
     try:
-        stream = open(path, "rb")
-    except OSError as error:
-        raise LogError(f"{path}: cannot be read: {error.strerror or error}") from None
-    with stream:
-        reader = _open_indexed(path, stream)
-        for schema, channel, message in reader.iter_messages(log_time_order=True):
-            if schema is not None and schema.name.startswith("foxglove."):
-                log.scene.setdefault(channel.topic, []).append(orjson.loads(message.data))
-            else:
-                rows.setdefault(channel.topic, []).append(orjson.loads(message.data))
-            times.setdefault(channel.topic, []).append(message.log_time)
-        for record in reader.iter_metadata():
-            log.metadata[record.name] = dict(record.metadata)
-        for attachment in reader.iter_attachments():
-            log.attachments[attachment.name] = bytes(attachment.data)
-    for topic, messages in rows.items():
-        log.signals[topic] = _columns(messages)
-    log.log_times = {topic: np.array(values, dtype=np.int64) for topic, values in times.items()}
+        _summary(reader, data, _data_section(reader, data))
+    except Damage as damage:
+        raise LogError(f"{path}: damaged at {damage}") from None
+    log = reader.log
+    for topic, values in reader.times.items():
+        order = np.argsort(np.array(values, dtype=np.int64), kind="stable")
+        log.log_times[topic] = np.array(values, dtype=np.int64)[order]
+        if topic in reader.rows:
+            messages = [reader.rows[topic][i] for i in order]
+            log.signals[topic] = _columns(messages)
+        else:
+            log.scene[topic] = [log.scene[topic][i] for i in order]
     return log
 
 
-def complete_records(path: str | Path) -> list:
-    """Every complete record of a possibly truncated MCAP file, in file order (the messages of
-    every complete chunk included); reading stops at the first incomplete record."""
-    records = []
-    with open(path, "rb") as stream:
+# -- recovery --------------------------------------------------------------------------------
+
+
+def salvage(path: str | Path) -> tuple[list, list[tuple[int, int, str]]]:
+    """Every intact record of a damaged or unfinished MCAP file, in file order (the records of
+    every intact chunk included), and the byte ranges skipped, each with the reason. A damaged
+    record is skipped and reading resynchronises on the next intact record."""
+    path = Path(path)
+    data = _read_bytes(path)
+    if not data.startswith(MAGIC):
+        raise LogError(f"{path}: not an MCAP file")
+    records, skipped = [], []
+    offset = len(MAGIC)
+    limit = len(data) - len(MAGIC) if data.endswith(MAGIC) and len(data) >= 2 * len(MAGIC) else len(data)
+    while offset < limit:
         try:
-            for record in StreamReader(stream, skip_magic=False).records:
-                records.append(record)
-        except (McapError, ValueError, EOFError, struct_error, zstd_error):
-            pass  # the cut
-    return records
+            framed = parse(data, offset, limit)
+            inner = [framed.record]
+            if isinstance(framed.record, Chunk):
+                inner = [r.record for r in records_in(chunk_content(framed.record, offset), offset)]
+        except Damage as damage:
+            resume = next_intact(data, offset, limit)
+            end = resume.offset if resume is not None else limit
+            skipped.append((offset, end, damage.what))
+            offset = end
+            continue
+        records += [r for r in inner if r is not None]
+        offset = framed.end
+        if isinstance(framed.record, Footer):
+            break
+    return records, skipped
 
 
-def recover(broken: str | Path, out: str | Path) -> int:
-    """Write `out`, a finished, indexed MCAP file holding every complete record of `broken`
-    (schemas, channels, messages, metadata, attachments); returns the number of messages."""
-    records = complete_records(broken)
+def recover(broken: str | Path, out: str | Path) -> tuple[int, list[tuple[int, int, str]]]:
+    """Write `out`, a finished, indexed MCAP file holding every intact record of `broken`
+    (schemas, channels, messages, metadata, attachments). Returns the number of messages kept
+    and the byte ranges skipped."""
+    records, skipped = salvage(broken)
     if not records:
-        raise LogError(f"{broken}: no MCAP record could be read from it")
+        raise LogError(f"{broken}: no intact MCAP record could be read from it")
     schemas = {r.id: r for r in records if isinstance(r, Schema)}
     channels = {r.id: r for r in records if isinstance(r, Channel)}
     count = 0
@@ -99,10 +298,13 @@ def recover(broken: str | Path, out: str | Path) -> int:
         writer = Writer(stream, compression=CompressionType.ZSTD)
         writer.start(profile="", library="dubins-cosim recover")
         schema_ids, channel_ids = {}, {}
+        seen_metadata, seen_attachments = set(), set()
         for record in records:
-            if isinstance(record, Metadata):
+            if isinstance(record, Metadata) and record.name not in seen_metadata:
+                seen_metadata.add(record.name)
                 writer.add_metadata(record.name, dict(record.metadata))
-            elif isinstance(record, Attachment):
+            elif isinstance(record, Attachment) and record.name not in seen_attachments:
+                seen_attachments.add(record.name)
                 writer.add_attachment(create_time=record.create_time, log_time=record.log_time, name=record.name,
                                       media_type=record.media_type, data=record.data)
             elif isinstance(record, Message) and record.channel_id in channels:
@@ -118,4 +320,4 @@ def recover(broken: str | Path, out: str | Path) -> int:
                                    publish_time=record.publish_time, sequence=record.sequence)
                 count += 1
         writer.finish()
-    return count
+    return count, skipped

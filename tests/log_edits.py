@@ -21,15 +21,26 @@ def copy_log(source, target, edit=None, drop_topics=()):
         for schema, channel, message in reader.iter_messages(log_time_order=True):
             if channel.topic in drop_topics:
                 continue
-            if channel.id not in channels:
-                schema_id = writer.register_schema(schema.name, schema.encoding, schema.data)
-                channels[channel.id] = writer.register_channel(channel.topic, channel.message_encoding, schema_id)
             index = counts.get(channel.topic, 0)
             counts[channel.topic] = index + 1
             decoded = json.loads(message.data)
             if edit is not None:
                 decoded = edit(channel.topic, index, decoded)
+            if channel.id not in channels:  # the schema declares the fields of the edited messages
+                schema_id = writer.register_schema(schema.name, schema.encoding, _declaring(schema.data, decoded))
+                channels[channel.id] = writer.register_channel(channel.topic, channel.message_encoding, schema_id)
             if decoded is not None:
                 writer.add_message(channels[channel.id], log_time=message.log_time, data=json.dumps(decoded).encode(),
                                    publish_time=message.publish_time)
         writer.finish()
+
+
+def _declaring(schema_data: bytes, message) -> bytes:
+    """The channel's JSON Schema with its properties following the fields of `message`."""
+    schema = json.loads(schema_data)
+    properties = schema.get("properties")
+    if not isinstance(properties, dict) or not isinstance(message, dict):
+        return schema_data
+    schema["properties"] = {k: properties.get(k, {"type": ["number", "null"]}) for k in message}
+    schema["required"] = list(message)
+    return json.dumps(schema).encode()

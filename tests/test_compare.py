@@ -9,7 +9,7 @@ from mcap.reader import make_reader
 
 from conftest import GOLDEN
 from cosim.compare import compare, parse_tolerances
-from cosim.logfile import LogError, complete_records, read_log, recover
+from cosim.logfile import LogError, read_log, recover, salvage
 from log_edits import copy_log
 from test_cli import cosim
 
@@ -96,9 +96,9 @@ def test_recover_keeps_every_complete_message_of_a_truncated_file(tmp_path, frac
     broken.write_bytes(data[: int(len(data) * fraction)])
     with pytest.raises(LogError, match="cosim recover"):
         read_log(broken)
-    complete = [r for r in complete_records(broken) if type(r).__name__ == "Message"]
+    complete = [r for r in salvage(broken)[0] if type(r).__name__ == "Message"]
     out = tmp_path / "recovered.mcap"
-    assert recover(broken, out) == len(complete)
+    assert recover(broken, out)[0] == len(complete)
     recovered = _indexed_messages(out)
     assert [(t, d) for _, t, d in recovered] == [(m.log_time, m.data) for m in complete]
     assert len(recovered) >= 4 * 2001 * fraction - 4 * 101  # at most the chunk being written is lost
