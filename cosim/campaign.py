@@ -14,17 +14,18 @@ import dataclasses
 import hashlib
 import json
 import math
-import os
+import shutil
 import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import numpy as np
 
 from cosim.errors import require
 from cosim.fmu import Fmu
-from cosim.metrics import compute
+from cosim.metrics import Metrics, compute
 from cosim.plant import PlantBlock
 from cosim.recorder import Log, SignalRecorder
 from cosim.scenario import Scenario, ScenarioError, from_dict, to_dict, to_record
@@ -50,8 +51,8 @@ class Vary:
             low_value, high_value = float(low), float(high)
         except ValueError:
             low_value = high_value = math.nan
-        if not sep or not colon or not key or not (low_value <= high_value):
-            raise ValueError(f"--vary {text!r}: expected KEY=LOW:HIGH with LOW <= HIGH")
+        if not sep or not colon or not key or not (low_value <= high_value) or not math.isfinite(high_value - low_value):
+            raise ValueError(f"--vary {text!r}: expected KEY=LOW:HIGH, finite numbers with LOW <= HIGH")
         return cls(key, low_value, high_value)
 
 
@@ -74,6 +75,23 @@ def _set(data, path: list[str], value: float, key: str) -> None:
             raise ScenarioError(f"--vary {key}: {'.'.join(path[:i + 1])} does not exist")
 
 
+def check_varies(base: Scenario, varies: list[Vary]) -> None:
+    """Every --vary key names a value of the scenario, and its range holds a valid value at one
+    end at least (ScenarioError otherwise). A range that is valid in part is the runs' business:
+    a run that draws an invalid value fails alone, as a row of the table."""
+    for vary in varies:
+        problems = []
+        for end in (vary.low, vary.high):
+            data = plain(to_dict(base))
+            _set(data, vary.key.split("."), end, vary.key)
+            try:
+                from_dict(data, f"--vary {vary.key}")
+            except ScenarioError as error:
+                problems.append(error)
+        if len(problems) == 2:
+            raise problems[0]
+
+
 def plain(value):
     """to_dict's tuples as lists, so that nested values can be set."""
     if isinstance(value, dict):
@@ -83,12 +101,18 @@ def plain(value):
     return value
 
 
-def run_scenario(base: Scenario, campaign_seed: int, index: int, varies: list[Vary]) -> tuple[Scenario, dict]:
-    """The scenario of run `index` and the values drawn for it."""
+def drawn_values(campaign_seed: int, index: int, varies: list[Vary]) -> dict:
+    """The values drawn for run `index`: from (campaign seed, index) alone."""
     rng = np.random.default_rng([campaign_seed, index])
     drawn = {"disturbance.seed": int(rng.integers(0, SEED_LIMIT)), "noise.seed": int(rng.integers(0, SEED_LIMIT))}
     for vary in varies:
         drawn[vary.key] = float(rng.uniform(vary.low, vary.high))
+    return drawn
+
+
+def run_scenario(base: Scenario, campaign_seed: int, index: int, varies: list[Vary]) -> tuple[Scenario, dict]:
+    """The scenario of run `index` and the values drawn for it (ScenarioError if they are invalid)."""
+    drawn = drawn_values(campaign_seed, index, varies)
     data = plain(to_dict(base))
     if "start" not in data and "start." in " ".join(drawn):
         x, y = base.start_position()
@@ -102,15 +126,27 @@ def run_scenario(base: Scenario, campaign_seed: int, index: int, varies: list[Va
 
 _instances: dict[str, Fmu] = {}  # one FMU instance per process and FMU file, reused run after run
 _files: dict[str, Path] = {}  # FMUs received as bytes, written once per process
+_folder: list[Path] = []  # this process's private temporary folder, made on first use
+
+
+def _private_folder() -> Path:
+    """A folder only this user can read (mkdtemp), removed when the process ends."""
+    if not _folder:
+        from multiprocessing import util
+
+        _folder.append(Path(tempfile.mkdtemp(prefix="dubins-campaign-")))
+        # multiprocessing runs its finalizers when a worker process ends (atexit does not run there)
+        util.Finalize(None, shutil.rmtree, args=(str(_folder[0]), True), exitpriority=0)
+    return _folder[0]
 
 
 def _fmu_file(fmu) -> Path:
-    """A path to the FMU: as given, or the bytes written to this process's temporary folder."""
+    """A path to the FMU: as given, or the bytes written to this process's private folder."""
     if not isinstance(fmu, (bytes, bytearray)):
         return Path(fmu)
     digest = hashlib.sha256(fmu).hexdigest()[:16]
     if digest not in _files:
-        path = Path(tempfile.gettempdir()) / f"dubins-campaign-{os.getpid()}-{digest}.fmu"
+        path = _private_folder() / f"{digest}.fmu"
         path.write_bytes(fmu)
         _files[digest] = path
     return _files[digest]
@@ -137,13 +173,31 @@ def simulate(scenario: Scenario, fmu) -> tuple[dict, dict]:
     return compute(log).as_dict(), timing
 
 
+FAILED_TIMING = {"median": float("nan"), "mean": float("nan"), "loop_s": 0.0}
+
+
 def run_task(task) -> tuple[dict, dict]:
     """One campaign run: (plain-data base scenario, campaign seed, index, varies, FMU path or
-    bytes) -> (its row of the table, the controllers' median and mean us per step)."""
+    bytes) -> (its row of the table, the controllers' median and mean us per step). A run that
+    fails (a drawn value the scenario refuses, a block or the FMU failing, a diverging loop)
+    is a row too, with its `error`; its metrics are NaN."""
     base, campaign_seed, index, varies, fmu = task
-    scenario, drawn = run_scenario(from_dict(base), campaign_seed, index, varies)
-    metrics, micros = simulate(scenario, fmu)
-    return {"run": index, **drawn, **metrics}, micros
+    drawn = drawn_values(campaign_seed, index, varies)
+    try:
+        scenario, drawn = run_scenario(from_dict(base), campaign_seed, index, varies)
+        metrics, micros = simulate(scenario, fmu)
+    except Exception as error:  # every failure of one run becomes its row: the campaign goes on
+        return failed_row(index, drawn, f"{type(error).__name__}: {error}"), dict(FAILED_TIMING)
+    return {"run": index, **drawn, "error": "", **metrics}, micros
+
+
+def failed_row(index: int, drawn: dict, error: str) -> dict:
+    nan = float("nan")
+    metrics = {name: (False if name == "collision" else nan) for name in METRIC_NAMES}
+    return {"run": index, **drawn, "error": error.replace("\n", " "), **metrics}
+
+
+METRIC_NAMES = [f.name for f in dataclasses.fields(Metrics)]
 
 
 # -- the campaign --------------------------------------------------------------------------
@@ -155,20 +209,43 @@ def tasks(base: Scenario, runs: int, campaign_seed: int, varies: list[Vary], fmu
 
 
 def run_local(task_list: list, workers: int, progress=None) -> list[tuple[dict, dict]]:
-    """The runs on `workers` local processes (1: in this process), in run order."""
-    results = []
+    """The runs on `workers` local processes (1: in this process), in run order. A worker
+    process that dies takes no other run with it: the pool is started again, and the run that
+    was going when it died is tried alone; if it kills its worker again, it is a failed row."""
     if workers <= 1:
+        results = []
         for task in task_list:
             results.append(run_task(task))
             if progress:
                 progress(1)
         return results
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        for result in pool.map(run_task, task_list, chunksize=max(1, len(task_list) // (20 * workers))):
-            results.append(result)
+    results: dict[int, tuple[dict, dict]] = {}
+    remaining = list(task_list)
+    while remaining:
+        try:
+            with ProcessPoolExecutor(max_workers=workers) as pool:
+                chunk = max(1, len(remaining) // (20 * workers))
+                for task, result in zip(remaining, pool.map(run_task, remaining, chunksize=chunk)):
+                    results[task[2]] = result
+                    if progress:
+                        progress(1)
+            remaining = []
+        except BrokenProcessPool:
+            remaining = [task for task in remaining if task[2] not in results]
+            suspect, remaining = remaining[0], remaining[1:]
+            results[suspect[2]] = _alone(suspect)
             if progress:
                 progress(1)
-    return results
+    return [results[task[2]] for task in task_list]
+
+
+def _alone(task) -> tuple[dict, dict]:
+    """A run in a process of its own: its row, or a failed row if that process dies."""
+    try:
+        with ProcessPoolExecutor(max_workers=1) as pool:
+            return pool.submit(run_task, task).result()
+    except BrokenProcessPool:
+        return failed_row(task[2], {}, "the worker process died during this run"), dict(FAILED_TIMING)
 
 
 def _run_chunk(chunk: list, fmu) -> list[tuple[dict, dict]]:
@@ -192,14 +269,19 @@ def run_dask(task_list: list, address: str, workers: int, progress=None) -> tupl
         chunks = [task_list[i:i + size] for i in range(0, len(task_list), size)]
         shared = client.scatter(Path(task_list[0][4]).read_bytes(), broadcast=True)
         futures = client.map(_run_chunk, chunks, fmu=shared, pure=False)
+        of_chunk = {future.key: chunk for future, chunk in zip(futures, chunks)}
         results = {}
         for future in as_completed(futures):
-            done = future.result()
+            try:
+                done = future.result()
+            except Exception as error:  # the worker died (KilledWorker...): one failed row per run of the chunk
+                done = [(failed_row(task[2], {}, f"the Dask worker failed: {type(error).__name__}: {error}"),
+                         dict(FAILED_TIMING)) for task in of_chunk[future.key]]
             for row, micros in done:
                 results[row["run"]] = (row, micros)
             if progress:
                 progress(len(done))
-        return [results[i] for i in range(len(task_list))], n_workers
+        return [results[task[2]] for task in task_list], n_workers
     finally:
         client.close()
         if cluster is not None:
@@ -207,8 +289,9 @@ def run_dask(task_list: list, address: str, workers: int, progress=None) -> tupl
 
 
 def worst_runs(results: list[dict], count: int) -> list[int]:
-    """The failed runs and the `count` worst by clearance (by max tracking error without obstacles)."""
-    failed = [r["run"] for r in results if r["collision"]]
+    """The failed runs, the runs that collided, and the `count` worst by clearance (by max
+    tracking error without obstacles)."""
+    failed = [r["run"] for r in results if r["collision"] or r["error"]]
     finite = [r for r in results if math.isfinite(r["min_clearance_m"])]
     if finite:
         ranked = sorted(finite, key=lambda r: (r["min_clearance_m"], r["run"]))
@@ -219,27 +302,35 @@ def worst_runs(results: list[dict], count: int) -> list[int]:
 
 
 def summary(results: list[dict], micros: list[dict]) -> dict:
+    """Counts and figures of a campaign; a failed run is no success, and its NaN metrics are
+    left out of the figures."""
     clearance = np.array([r["min_clearance_m"] for r in results])
     rms = np.array([r["rms_error_m"] for r in results])
     finite = clearance[np.isfinite(clearance)]
+    rms = rms[np.isfinite(rms)]
+    ran = [m for m in micros if math.isfinite(m["median"])]
     return {
         "runs": len(results),
-        "success_rate": float(np.mean([not r["collision"] for r in results])),
+        "success_rate": float(np.mean([not (r["collision"] or r["error"]) for r in results])),
         "collisions": int(sum(r["collision"] for r in results)),
+        "failed": int(sum(bool(r["error"]) for r in results)),
         "worst_clearance_m": float(finite.min()) if finite.size else None,
         "p5_clearance_m": float(np.percentile(finite, 5)) if finite.size else None,
         "median_clearance_m": float(np.median(finite)) if finite.size else None,
-        "median_rms_error_m": float(np.median(rms)),
-        "p95_rms_error_m": float(np.percentile(rms, 95)),
-        "worst_max_error_m": float(max(r["max_error_m"] for r in results)),
-        "ctrl_median_us": float(np.median([m["median"] for m in micros])),
-        "ctrl_mean_us": float(np.mean([m["mean"] for m in micros])),
+        "median_rms_error_m": float(np.median(rms)) if rms.size else None,
+        "p95_rms_error_m": float(np.percentile(rms, 95)) if rms.size else None,
+        "worst_max_error_m": float(np.nanmax([r["max_error_m"] for r in results])) if rms.size else None,
+        "ctrl_median_us": float(np.median([m["median"] for m in ran])) if ran else None,
+        "ctrl_mean_us": float(np.mean([m["mean"] for m in ran])) if ran else None,
     }
 
 
 def write_table(results: list[dict], path: Path) -> None:
+    """The table, one row per run; the columns of every row (a run that failed before its values
+    were drawn lacks them: empty cells)."""
+    fields = list(dict.fromkeys(name for row in results for name in row))
     with open(path, "w", newline="") as stream:
-        writer = csv.DictWriter(stream, fieldnames=list(results[0]))
+        writer = csv.DictWriter(stream, fieldnames=fields, restval="")
         writer.writeheader()
         for row in results:
             writer.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})

@@ -93,11 +93,15 @@ def _header(with_timing: bool) -> str:
     return " ".join(cells)
 
 
-def _row(name: str, fmi: int, metrics: dict, controller_ns=None) -> str:
+def _row(name: str, fmi, metrics: dict, controller_ns=None, failed: bool = False) -> str:
+    """One row of the metrics table; a failed run (diverged, a block failed) shows FAILED in the
+    collision column: its metrics cover only the steps before the failure."""
     cells = [f"{name:<16}", f"{fmi:>3}"]
     for header, key, form in COLUMNS:
         value = metrics[key]
-        if isinstance(value, bool):
+        if key == "collision" and failed:
+            text = "FAILED"
+        elif isinstance(value, bool):
             text = "yes" if value else "no"
         else:
             text = form.format(value) if math.isfinite(value) else "-"  # no bypass, or no obstacle
@@ -120,6 +124,9 @@ def _run_one(path: Path, args, out: Path | None) -> tuple[str, str]:
     if args.fmi is not None:
         scenario = dataclasses.replace(scenario, simulation=dataclasses.replace(scenario.simulation, fmi_version=args.fmi))
     live = (args.live_host, args.live_port) if args.live else None
+    if live is not None and not _loopback(args.live_host):
+        _progress(f"warning: --live-host {args.live_host} is not a loopback address: anyone who reaches it "
+                  "can watch the run (the server checks no origin and no password)")
     result = run(scenario, text, out or RUNS / f"{scenario.name}.mcap", fmu=args.fmu, progress=_progress, live=live)
     log = result.log  # the signals as written, kept in memory: no need to read the file back
     if args.plots:
@@ -132,9 +139,34 @@ def _run_one(path: Path, args, out: Path | None) -> tuple[str, str]:
     return row, str(result.log_path)
 
 
+def _loopback(host: str) -> bool:
+    import ipaddress
+
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
 def _check_fmu(args) -> None:
     if args.fmu is not None and not args.fmu.is_file():
         raise UsageError(f"--fmu {args.fmu}: no such file")
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    if a.exists() and b.exists():
+        return a.samefile(b)
+    return a.resolve() == b.resolve()
+
+
+def refuse_overwriting(option: str, out: Path, *inputs) -> None:
+    """An output path that is one of the command's inputs (log, golden log, scenario, FMU) is
+    refused: the command would destroy what it reads, then compare the result with itself."""
+    for given in inputs:
+        if given is not None and _same_file(Path(out), Path(given)):
+            raise UsageError(f"{option} {out}: this is an input of the command; write the output elsewhere")
 
 
 def command_run(args) -> int:
@@ -147,6 +179,8 @@ def command_run(args) -> int:
         paths = [bundled_scenarios()[name] for name in sorted(bundled_scenarios())]
     else:
         paths = [resolve_scenario(args.scenario or DEFAULT_SCENARIO)]
+    if args.out is not None:
+        refuse_overwriting("--out", args.out, *paths, args.fmu)
     print(_header(with_timing=True) + "  log")
     for path in paths:
         row, log = _run_one(path, args, args.out)
@@ -159,13 +193,24 @@ def command_metrics(args) -> int:
     from cosim.metrics import compute
     from cosim.scenario import from_record
 
-    logs = [(path, read_log(path)) for path in args.logs]
-    print(_header(with_timing=False) + "  log")
-    for path, log in logs:
+    rows, failed = [], []
+    for path in args.logs:
+        log = read_log(path)
+        try:
+            metrics = compute(log).as_dict()
+        except LogError as error:
+            raise LogError(f"{path}: {error}") from None
         scenario = from_record(log.metadata["scenario"], str(path))
-        fmi = int(float(log.metadata["versions"]["fmi"]))
-        print(f"{_row(scenario.name, fmi, compute(log).as_dict())}  {path}")
-    return 0
+        fmi = log.metadata.get("versions", {}).get("fmi", "?").split(".")[0]
+        error = log.metadata.get("error", {}).get("message")
+        if error is not None:
+            failed.append(f"cosim: {path}: the run failed: {error}")
+        rows.append(f"{_row(scenario.name, fmi, metrics, failed=error is not None)}  {path}")
+    print(_header(with_timing=False) + "  log")
+    print("\n".join(rows))
+    for line in failed:
+        print(line, file=sys.stderr)
+    return 1 if failed else 0
 
 
 def _tolerance_options(command) -> None:
@@ -243,7 +288,7 @@ def command_campaign(args) -> int:
         raise UsageError(str(error)) from None
     path = resolve_scenario(args.scenario)
     base, _ = load(path)
-    campaign.run_scenario(base, args.seed, 0, varies)  # a bad --vary key fails here, in one line
+    campaign.check_varies(base, varies)  # a bad --vary key or range fails here, in one line
     fmu = args.fmu or cached_fmu(base.simulation.fmi_version, log=_progress)
     out = args.out or RUNS / f"campaign-{base.name}"
     out.mkdir(parents=True, exist_ok=True)
@@ -259,22 +304,35 @@ def command_campaign(args) -> int:
     campaign.write_table(rows, out / "runs.csv")
     kept = campaign.worst_runs(rows, args.keep_worst)
     (out / "logs").mkdir(exist_ok=True)
-    for index in kept:
-        scenario, _ = campaign.run_scenario(base, args.seed, index, varies)
-        run(scenario, path.read_text(), out / "logs" / f"run-{index:05d}.mcap", fmu=fmu)
+    logs = []
+    for index in kept:  # again, with full logging; a run that fails keeps its log with the error
+        try:
+            scenario, _ = campaign.run_scenario(base, args.seed, index, varies)
+        except ScenarioError:
+            continue  # its drawn values are invalid: nothing to run, the row says why
+        log = out / "logs" / f"run-{index:05d}.mcap"
+        try:
+            run(scenario, path.read_text(), log, fmu=fmu)
+        except (ExecutionError, FmuError):
+            pass  # the log is finished, with its `error` record
+        logs.append(f"logs/{log.name}")
     data = {"scenario": base.name, "seed": args.seed, "vary": [dataclasses.asdict(v) for v in varies],
-            **campaign.summary(rows, micros), "wall_s": elapsed, "runs_per_s": args.runs / elapsed,
+            **campaign.summary(rows, micros), "wall_s": round(elapsed, 3), "runs_per_s": round(args.runs / elapsed, 2),
             "workers": workers, "engine": f"dask {args.dask}" if args.dask else "local processes",
-            "kept_logs": [f"logs/run-{i:05d}.mcap" for i in kept]}
+            "kept_logs": logs}
     campaign.write_summary(data, out / "summary.json")
     print(f"{base.name}: {args.runs} runs in {elapsed:.1f} s ({args.runs / elapsed:.1f} runs/s, "
           f"{data['engine']}, {workers} worker(s))")
-    print(f"  success rate {data['success_rate']:.1%} ({data['collisions']} collisions); "
+    print(f"  success rate {data['success_rate']:.1%} ({data['collisions']} collisions, {data['failed']} failed runs); "
           f"worst clearance {_metres(data['worst_clearance_m'])}, p5 {_metres(data['p5_clearance_m'])}")
-    print(f"  RMS error median {data['median_rms_error_m']:.3f} m, p95 {data['p95_rms_error_m']:.3f} m; "
-          f"controllers {data['ctrl_median_us']:.1f} us/step (median)")
-    print(f"  table {out / 'runs.csv'}, summary {out / 'summary.json'}, {len(kept)} logs kept in {out / 'logs'}")
-    return 0
+    if data["median_rms_error_m"] is not None:
+        print(f"  RMS error median {data['median_rms_error_m']:.3f} m, p95 {data['p95_rms_error_m']:.3f} m; "
+              f"controllers {data['ctrl_median_us']:.1f} us/step (median)")
+    print(f"  table {out / 'runs.csv'}, summary {out / 'summary.json'}, {len(logs)} logs kept in {out / 'logs'}")
+    for row in rows:
+        if row["error"]:
+            print(f"cosim: run {row['run']} failed: {row['error']}", file=sys.stderr)
+    return 1 if data["failed"] else 0
 
 
 def command_compare(args) -> int:
@@ -293,6 +351,7 @@ def command_replay(args) -> int:
     _tolerances(args, golden)  # bad tolerances fail before the replay runs
     scenario = load(args.scenario)[0] if args.scenario else None
     out = args.out or RUNS / f"{args.log.stem}.replay.mcap"
+    refuse_overwriting("--out", out, args.log, args.scenario, args.fmu)
     if args.controllers_only:
         replay_controllers(args.log, out, scenario)
     else:
@@ -303,6 +362,7 @@ def command_replay(args) -> int:
 def command_recover(args) -> int:
     from cosim.logfile import recover
 
+    refuse_overwriting("OUT", args.out, args.broken)
     count, skipped = recover(args.broken, args.out)
     print(f"{args.out}: {count} messages recovered from {args.broken}")
     for start, end, why in skipped:

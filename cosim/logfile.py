@@ -19,6 +19,7 @@ log time). recover() goes past damage instead.
 from __future__ import annotations
 
 import json
+import os
 import zlib
 from pathlib import Path
 
@@ -288,13 +289,16 @@ def recover(broken: str | Path, out: str | Path) -> tuple[int, list[tuple[int, i
     """Write `out`, a finished, indexed MCAP file holding every intact record of `broken`
     (schemas, channels, messages, metadata, attachments). Returns the number of messages kept
     and the byte ranges skipped."""
+    from cosim.mcap_log import partial_path
+
     records, skipped = salvage(broken)
     if not records:
         raise LogError(f"{broken}: no intact MCAP record could be read from it")
     schemas = {r.id: r for r in records if isinstance(r, Schema)}
     channels = {r.id: r for r in records if isinstance(r, Channel)}
     count = 0
-    with open(out, "wb") as stream:
+    partial = partial_path(Path(out))
+    with open(partial, "wb") as stream:
         writer = Writer(stream, compression=CompressionType.ZSTD)
         writer.start(profile="", library="dubins-cosim recover")
         schema_ids, channel_ids = {}, {}
@@ -320,4 +324,5 @@ def recover(broken: str | Path, out: str | Path) -> tuple[int, list[tuple[int, i
                                    publish_time=record.publish_time, sequence=record.sequence)
                 count += 1
         writer.finish()
+    os.replace(partial, out)
     return count, skipped

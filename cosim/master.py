@@ -71,6 +71,9 @@ class ExecutionError(RuntimeError):
         super().__init__(message)
         self.block, self.signal, self.t = block, signal, t
 
+    def __reduce__(self):  # so that it crosses process boundaries (campaign workers) intact
+        return ExecutionError, (str(self), self.block, self.signal, self.t)
+
 
 @dataclass(frozen=True)
 class Connection:

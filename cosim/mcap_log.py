@@ -13,6 +13,8 @@ Non-finite numbers are written as JSON `null` (JavaScript readers reject NaN and
 from __future__ import annotations
 
 import json
+import os
+import uuid
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -50,9 +52,20 @@ def _log_bytes(channel: Channel):
     return lambda data, log_time: channel.log(data, log_time=log_time)
 
 
+def partial_path(path: Path) -> Path:
+    """Where a log is written until it is finished: a hidden file beside it, named after the
+    process so that two runs given one path never write into one file."""
+    return path.with_name(f".{path.name}.{os.getpid()}-{uuid.uuid4().hex[:8]}.partial")
+
+
 class McapLogger:
     """Observer that writes the run to an MCAP file: foxglove-sdk's writer, zstd level 1 (the
-    fastest), single-threaded so that the same run gives the same bytes."""
+    fastest), single-threaded so that the same run gives the same bytes.
+
+    The file is written under partial_path(path) and renamed to path when it is finished (a
+    failed run's log, with its `error` record, is finished too): a reader never sees half a
+    log at path, and of two runs given the same path the last to finish wins, whole. A killed
+    run leaves the partial file, which `cosim recover` turns into a log."""
 
     def __init__(self, path: str | Path, metadata: Mapping[str, Mapping[str, str]] = (),
                  attachments: list[tuple[str, str, bytes]] = (), flush_every_s: float = 1.0,
@@ -75,7 +88,8 @@ class McapLogger:
         self.step_ns = round(execution.step_size * 1e9)
         self.flush_every = max(1, round(self.flush_every_s / execution.step_size))
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._writer = foxglove.open_mcap(str(self.path), allow_overwrite=True, context=self.context,
+        self.partial = partial_path(self.path)
+        self._writer = foxglove.open_mcap(str(self.partial), allow_overwrite=False, context=self.context,
                                           writer_options=MCAPWriteOptions(compression_threads=0, compression_level=1))
         for name, data in self.metadata.items():
             self._writer.write_metadata(name, dict(data))
@@ -126,3 +140,4 @@ class McapLogger:
             self._writer = None
             for channel in self.channels.values():
                 channel.close()
+        os.replace(self.partial, self.path)

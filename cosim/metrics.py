@@ -8,6 +8,7 @@ import numpy as np
 
 from controllers.geometry import Circle
 from cosim.recorder import Log
+from cosim.errors import LogError, ScenarioError
 from cosim.scenario import from_record
 
 SETTLING_S = 2.0  # tracking errors are taken over t >= 2 s
@@ -59,14 +60,42 @@ def _rms(values: np.ndarray) -> float:
     return float(np.sqrt(np.mean(values**2))) if values.size else float("nan")
 
 
+def _max(values: np.ndarray) -> float:
+    return float(np.max(values)) if values.size else float("nan")
+
+
+def _needed(log: Log):
+    """The log's scenario, or a LogError naming what a metrics computation misses."""
+    for topic in ("/plant", "/planner"):
+        if topic not in log.signals:
+            raise LogError(f"the log has no {topic} channel: it is not a log of this project's scenarios")
+    if "scenario" not in log.metadata:
+        raise LogError("the log has no `scenario` metadata record")
+    try:
+        scenario = from_record(log.metadata["scenario"])
+    except ScenarioError as error:
+        raise LogError(f"the log's scenario record cannot be used: {error}") from None
+    fields = {"/plant": ("t", "x", "y", "u1", "u2"), "/planner": ("x_ref", "y_ref", "tau", "mode")}
+    for topic, names in fields.items():
+        missing = [n for n in names if n not in log.signals[topic]]
+        if missing:
+            raise LogError(f"the log's {topic} channel has no field {missing[0]!r}")
+    if len(log["/plant"]["t"]) < 2 or len(log["/planner"]["tau"]) != len(log["/plant"]["t"]):
+        raise LogError("the log has fewer than 2 steps, or channels of different lengths: no metrics")
+    return scenario
+
+
 def compute(log: Log) -> Metrics:
+    """The metrics of a run; NaN where there is nothing to measure (errors of a run shorter than
+    the settling time, a bypass that did not happen). A log that lacks what they need is a
+    LogError."""
+    scenario = _needed(log)
     plant, planner = log["/plant"], log["/planner"]
     t = plant["t"]
-    ts = float(t[1] - t[0])
+    ts = scenario.simulation.step_s
     settled = t >= SETTLING_S - 1e-9
     error = tracking_error(log)
     tracking = np.array([m == "tracking" for m in planner["mode"]])
-    scenario = from_record(log.metadata["scenario"])
     gap = clearance(log, scenario.obstacles)
     margin = scenario.avoidance.margin_m
     reference = scenario.reference
@@ -78,7 +107,7 @@ def compute(log: Log) -> Metrics:
     u1, u2 = plant["u1"], plant["u2"]
     return Metrics(
         rms_error_m=_rms(error[settled]),
-        max_error_m=float(np.max(error[settled])),
+        max_error_m=_max(error[settled]),
         rms_error_tracking_m=_rms(error[settled & tracking]),
         rms_error_bypass_m=_rms(error[settled & ~tracking]),
         min_clearance_m=float(np.min(gap)),

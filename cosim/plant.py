@@ -8,6 +8,11 @@ from cosim.fmu import Fmu
 
 INPUTS = {"u1": "m/s", "u2": "rad", "p_ext": "1"}
 OUTPUTS = {"x": "m", "y": "m", "x_meas": "m", "y_meas": "m", "p": "1"}
+POSITION_BOUND_M = 1e6  # a car farther than this from the origin has diverged: the run stops
+
+
+class DivergedError(RuntimeError):
+    """The plant's position left POSITION_BOUND_M: the run stops there, with this message."""
 
 
 class PlantBlock:
@@ -27,7 +32,12 @@ class PlantBlock:
         self._io = fmu.step_io(INPUTS, OUTPUTS)
 
     def read(self, t: float) -> dict[str, float]:
-        return dict(zip(OUTPUTS, self._io.read()))
+        x, y, *rest = values = self._io.read()
+        if not (abs(x) <= POSITION_BOUND_M and abs(y) <= POSITION_BOUND_M):  # NaN fails too
+            name, value = ("x", x) if not abs(x) <= POSITION_BOUND_M else ("y", y)
+            raise DivergedError(f"signal {name} = {value:g} m is beyond the bound of {POSITION_BOUND_M:g} m: "
+                                "the closed loop diverged")
+        return dict(zip(OUTPUTS, values))
 
     def advance(self, t: float, h: float, inputs: Mapping[str, Any]) -> None:
         self._io.advance([inputs["u1"], inputs["u2"], inputs["p_ext"]], t, h)

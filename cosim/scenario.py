@@ -11,6 +11,7 @@ import dataclasses
 import functools
 import json
 import math
+import re
 import tomllib
 import types
 import typing
@@ -288,7 +289,13 @@ def _polygon(polygon: Polygon, where: str) -> Polygon:
     raise ScenarioError(f"{where}.vertices_m: the polygon is not strictly convex (or has repeated or aligned vertices)")
 
 
+NAME = re.compile(r"\w[\w .+-]{0,99}")
+
+
 def _scenario(scenario: Scenario, where: str) -> Scenario:
+    if not NAME.fullmatch(scenario.name) or ".." in scenario.name:
+        raise ScenarioError(f"name = {scenario.name!r}: must be a plain file name (letters, digits, space, _ . + -; "
+                            "no path separator, no '..', at most 100 characters): output files are named after it")
     step, stop = scenario.simulation.step_s, scenario.simulation.stop_time_s
     if abs(round(stop / step) * step - stop) > 1e-9 * max(1.0, stop):
         raise ScenarioError(f"simulation.stop_time_s = {stop!r}: must be a multiple of simulation.step_s = {step!r}")

@@ -3,8 +3,10 @@ at every step, and `/scene` (foxglove.SceneUpdate) with the car, the reference p
 active path with its bypass, each obstacle and its danger zone, and the trail.
 
 Entities that do not change are written once; an obstacle and its danger zone again when the
-sensor first reports it, the active path when the planner's `path` changes, the trail once per
-simulated second. Messages follow Foxglove's published JSON Schemas of those types.
+sensor first reports it, the active path when the planner's `path` changes, and once per
+simulated second the trail's stretch of that second, as an entity of its own (`trail-<s>`), so
+that /scene grows linearly with the run. Messages follow Foxglove's published JSON Schemas of
+those types.
 """
 
 from __future__ import annotations
@@ -133,8 +135,10 @@ class Scene:
                 entities.append(_entity("active-path", ns, lines=[_line(points, GREEN, 0.06, z=0.01)]))
             else:
                 deletions.append({"timestamp": _time(ns), "type": 0, "id": "active-path"})
-        if (k + 1) % self.trail_every == 0:
-            entities.append(_entity("trail", ns, lines=[_line(self._trail, TRAIL, 0.03, z=0.02)]))
+        if (k + 1) % self.trail_every == 0:  # the last second's stretch: the message stays this size
+            second = (k + 1) // self.trail_every
+            entities.append(_entity(f"trail-{second}", ns, lines=[_line(self._trail, TRAIL, 0.03, z=0.02)]))
+            self._trail = self._trail[-1:]  # the next stretch starts where this one ends
         if entities or deletions:
             return [*self._tf_only, ("/scene", {"deletions": deletions, "entities": entities})]
         return self._tf_only

@@ -90,3 +90,39 @@ def test_run_values_depend_on_the_campaign_seed_and_index_only():
 def test_bad_campaign_arguments_are_one_line_errors(tmp_path, arguments, message):
     result = cosim("campaign", SCENARIOS / "heol_perturbed.toml", *arguments, "--out", tmp_path / "c")
     assert result.returncode == 2 and message in result.stderr and "Traceback" not in result.stderr
+
+
+FAILING = ["--runs", "8", "--seed", "3", "--vary", "avoidance.margin_m=-0.2:0.6", "--vary", "disturbance.amplitude=0:6",
+           "--keep-worst", "0", "--quiet"]
+
+
+@pytest.fixture(scope="module")
+def failing_campaigns(tmp_path_factory, fmus):
+    """A campaign in which some drawn margins are invalid and some drawn winds make the loop
+    diverge, on 1 and 2 local workers and on a Dask LocalCluster."""
+    folder = tmp_path_factory.mktemp("failing")
+    results = {}
+    for label, engine in (("one", ["--workers", "1"]), ("two", ["--workers", "2"]),
+                          ("dask", ["--workers", "2", "--dask", "local"])):
+        out = folder / label
+        results[label] = (out, cosim("campaign", SCENARIOS / "heol_perturbed.toml", *FAILING, *engine, "--out", out))
+    return results
+
+
+def test_a_campaign_survives_invalid_and_failing_runs(failing_campaigns):
+    tables = {label: (out / "runs.csv").read_text() for label, (out, _) in failing_campaigns.items()}
+    assert tables["one"] == tables["two"] == tables["dask"]
+    for label, (out, result) in failing_campaigns.items():
+        assert result.returncode == 1, (label, result.stderr[-2000:])
+        assert "Traceback" not in result.stderr
+        rows = read_table(out / "runs.csv")
+        assert [int(r["run"]) for r in rows] == list(range(8))
+        invalid = [r for r in rows if "must be >= 0" in r["error"]]
+        diverged = [r for r in rows if "diverged" in r["error"]]
+        assert invalid and diverged and any(not r["error"] for r in rows)
+        summary = json.loads((out / "summary.json").read_text())
+        assert summary["failed"] == len(invalid) + len(diverged) and summary["runs"] == 8
+        for row in diverged:  # its log is kept, finished, with the error
+            log = read_log(out / "logs" / f"run-{int(row['run']):05d}.mcap")
+            assert "diverged" in log.metadata["error"]["message"]
+        assert f"run {invalid[0]['run']} failed: ScenarioError" in result.stderr

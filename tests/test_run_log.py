@@ -211,7 +211,9 @@ def test_a_run_killed_with_sigkill_loses_at_most_the_last_second(tmp_path, fmus)
         process.send_signal(signal.SIGKILL)
     finally:
         process.wait()
-    counts = _complete_messages(path)
+    assert not path.exists()  # a reader never meets half a log at the path
+    (partial,) = tmp_path.glob(".killed.mcap.*.partial")  # the unfinished log, under a name of its own
+    counts = _complete_messages(partial)
     assert len(counts) == len(CHANNELS) + 2  # every channel has messages, /tf and /scene too
     per_step = [times for times in counts.values() if len(times) > 100]  # all but /scene
     assert len(per_step) == len(CHANNELS) + 1
