@@ -16,7 +16,16 @@ from pathlib import Path
 
 # Only what every command needs is imported here; each command imports its own modules, so
 # that `cosim --help` and a single run start quickly (matplotlib, for one, only for figures).
-from cosim.errors import BuildError, ExecutionError, FmuError, LogError, MissingExtra, ScenarioError, UsageError
+from cosim.errors import (
+    BuildError,
+    ExecutionError,
+    FmuError,
+    LogError,
+    LogWriteError,
+    MissingExtra,
+    ScenarioError,
+    UsageError,
+)
 from fmu_plant.build import DEFAULT_OUT, project_version
 
 DEFAULT_SCENARIO = "heol_track"
@@ -151,8 +160,17 @@ def _loopback(host: str) -> bool:
 
 
 def _check_fmu(args) -> None:
-    if args.fmu is not None and not args.fmu.is_file():
+    import zipfile
+
+    if args.fmu is None:
+        return
+    if not args.fmu.is_file():
         raise UsageError(f"--fmu {args.fmu}: no such file")
+    try:
+        with zipfile.ZipFile(args.fmu) as archive:
+            archive.getinfo("modelDescription.xml")
+    except (zipfile.BadZipFile, KeyError, OSError):
+        raise UsageError(f"--fmu {args.fmu}: is not an FMU (a zip archive with a modelDescription.xml)") from None
 
 
 def _same_file(a: Path, b: Path) -> bool:
@@ -173,6 +191,8 @@ def command_run(args) -> int:
     _check_fmu(args)
     if args.plots_dir is not None and not args.plots:
         raise UsageError("--plots-dir goes with --plots")
+    if args.live and not 0 <= args.live_port <= 65535:
+        raise UsageError(f"--live-port {args.live_port}: must be a port number, 0 to 65535")
     if args.all:
         if args.scenario is not None or args.out is not None:
             raise UsageError("--all runs every bundled scenario: give no SCENARIO and no --out")
@@ -245,11 +265,23 @@ def _report(new: Path, golden_path: Path, golden, args) -> int:
     return 0 if report.ok else 1
 
 
-def command_plot(args) -> int:
+def _project_log(path: Path):
+    """A verified log of this project's scenarios, or a LogError naming the file."""
     from cosim.logfile import read_log
+    from cosim.metrics import scenario_of
+
+    log = read_log(path)
+    try:
+        scenario_of(log)
+    except LogError as error:
+        raise LogError(f"{path}: {error}") from None
+    return log
+
+
+def command_plot(args) -> int:
     from cosim.plots import write_figures
 
-    log = read_log(args.log)
+    log = _project_log(args.log)
     for path in write_figures(log, args.out or figures_folder(args.log)):
         print(path)
     return 0
@@ -342,12 +374,11 @@ def command_compare(args) -> int:
 
 
 def command_replay(args) -> int:
-    from cosim.logfile import read_log
     from cosim.replay import replay_controllers, replay_full
     from cosim.scenario import load
 
     _check_fmu(args)
-    golden = read_log(args.log)  # a truncated or unreadable log fails here, with its one-line message
+    golden = _project_log(args.log)  # an unreadable log, or another program's, fails here in one line
     _tolerances(args, golden)  # bad tolerances fail before the replay runs
     scenario = load(args.scenario)[0] if args.scenario else None
     out = args.out or RUNS / f"{args.log.stem}.replay.mcap"
@@ -452,7 +483,7 @@ def main(argv: list[str] | None = None) -> int:
     except (ScenarioError, UsageError, LogError, MissingExtra) as error:
         print(f"cosim: {error}", file=sys.stderr)
         return 2
-    except (ExecutionError, FmuError, BuildError) as error:
+    except (ExecutionError, FmuError, BuildError, LogWriteError) as error:
         print(f"cosim: {error}", file=sys.stderr)
         return 1
     except OSError as error:  # a file that cannot be written, a port in use, ...

@@ -2,8 +2,8 @@
 enough for every command to import before it knows what it will run.
 
 Exit code 2 (bad input): UsageError, ScenarioError, LogError, MissingExtra.
-Exit code 1 (a run or a build failed): ExecutionError (cosim.master), FmuError, BuildError
-(fmu_plant.build).
+Exit code 1 (a run or a build failed): ExecutionError (cosim.master), FmuError, LogWriteError,
+BuildError (fmu_plant.build).
 """
 
 from __future__ import annotations
@@ -11,7 +11,8 @@ from __future__ import annotations
 from cosim.master import ExecutionError
 from fmu_plant.build import BuildError
 
-__all__ = ["BuildError", "ExecutionError", "FmuError", "LogError", "MissingExtra", "ScenarioError", "UsageError"]
+__all__ = ["BuildError", "ExecutionError", "FmuError", "LogError", "LogWriteError", "MissingExtra", "ScenarioError",
+           "UsageError"]
 
 
 class UsageError(ValueError):
@@ -32,6 +33,11 @@ class FmuError(RuntimeError):
     def __init__(self, message: str, status: int | None = None):
         super().__init__(message)
         self.status = status
+
+
+class LogWriteError(RuntimeError):
+    """A log could not be written (a full disk, a file size limit, a folder that cannot be
+    written); the message names the file. Exit code 1."""
 
 
 class MissingExtra(ImportError):

@@ -23,6 +23,8 @@ import orjson
 from foxglove import Channel, Context, Schema
 from foxglove.mcap import MCAPWriteOptions
 
+from cosim.errors import LogWriteError
+
 
 def encode(message: Mapping[str, Any]) -> bytes:
     """JSON bytes of a flat message; orjson writes non-finite numbers as null."""
@@ -82,21 +84,33 @@ class McapLogger:
         self.channels: dict[str, Channel] = {}
         self._log = {}
         self._writer = None
+        self._failed = False
 
     def start(self, execution) -> None:
         self.execution = execution
         self.step_ns = round(execution.step_size * 1e9)
         self.flush_every = max(1, round(self.flush_every_s / execution.step_size))
-        self.path.parent.mkdir(parents=True, exist_ok=True)
         self.partial = partial_path(self.path)
-        self._writer = foxglove.open_mcap(str(self.partial), allow_overwrite=False, context=self.context,
-                                          writer_options=MCAPWriteOptions(compression_threads=0, compression_level=1))
-        for name, data in self.metadata.items():
-            self._writer.write_metadata(name, dict(data))
-        for name, media_type, data in self.attachments:
-            self._writer.attach(log_time=0, create_time=0, name=name, media_type=media_type, data=data)
-        self._register_extras()
-        self._writer.flush()
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._writer = foxglove.open_mcap(str(self.partial), allow_overwrite=False, context=self.context,
+                                              writer_options=MCAPWriteOptions(compression_threads=0,
+                                                                              compression_level=1))
+            for name, data in self.metadata.items():
+                self._writer.write_metadata(name, dict(data))
+            for name, media_type, data in self.attachments:
+                self._writer.attach(log_time=0, create_time=0, name=name, media_type=media_type, data=data)
+            self._register_extras()
+            self._writer.flush()
+        except (OSError, RuntimeError) as error:
+            raise self._failure(error) from None
+
+    def _failure(self, error) -> LogWriteError:
+        """Note that writing failed (stop then leaves the partial file as it is) and say why."""
+        self._failed = True
+        reason = getattr(error, "strerror", None) or str(error)
+        return LogWriteError(f"{self.path}: the log could not be written ({reason}); is the disk full? "
+                             f"What was written is in {self.partial}")
 
     def _register_extras(self) -> None:
         self._extra_log = {}
@@ -121,23 +135,34 @@ class McapLogger:
             self._register(signals)
         time_ns = k * self.step_ns
         dumps, option = orjson.dumps, orjson.OPT_SERIALIZE_NUMPY  # encode(), inlined on this hot path
-        for name, log in self._log.items():
-            log(dumps(signals[name], option=option), time_ns)  # (message, log time): positional is cheaper
-        for extra in self.extras:
-            for topic, message in extra.messages(k, t, signals):
-                self._extra_log[topic](dumps(message, option=option), time_ns)
-        if (k + 1) % self.flush_every == 0:
-            self._writer.flush()
+        try:
+            for name, log in self._log.items():
+                log(dumps(signals[name], option=option), time_ns)  # (message, log time): positional is cheaper
+            for extra in self.extras:
+                for topic, message in extra.messages(k, t, signals):
+                    self._extra_log[topic](dumps(message, option=option), time_ns)
+            if (k + 1) % self.flush_every == 0:
+                self._writer.flush()
+        except RuntimeError as error:  # foxglove-sdk's writer: an I/O error (a full disk...)
+            raise self._failure(error) from None
 
     def stop(self, error: str | None) -> None:
         if self._writer is None:
             return
+        writer, self._writer = self._writer, None
         try:
-            if error is not None:
-                self._writer.write_metadata("error", {"message": error})
+            if not self._failed:
+                if error is not None:
+                    writer.write_metadata("error", {"message": error})
+                writer.close()
+                os.replace(self.partial, self.path)
+        except (OSError, RuntimeError) as failure:
+            raise self._failure(failure) from None
         finally:
-            self._writer.close()
-            self._writer = None
+            if self._failed:
+                try:
+                    writer.close()
+                except RuntimeError:
+                    pass  # what could be written stays in the partial file
             for channel in self.channels.values():
                 channel.close()
-        os.replace(self.partial, self.path)

@@ -105,22 +105,24 @@ MAX_CHUNK_BYTES = 2**30  # an uncompressed chunk larger than this is damage, not
 
 
 def chunk_content(chunk: Chunk, offset: int) -> bytes:
-    """The uncompressed records of a chunk, their CRC checked; Damage names the chunk's offset."""
+    """The uncompressed records of a chunk, their CRC checked; Damage names the chunk's offset
+    and the log times it says it holds."""
+    what = f"the chunk of log times {chunk.message_start_time / 1e9:.2f} to {chunk.message_end_time / 1e9:.2f} s"
     if chunk.uncompressed_size > MAX_CHUNK_BYTES:
-        raise Damage(offset, f"chunk claims {chunk.uncompressed_size} uncompressed bytes")
+        raise Damage(offset, f"{what} claims {chunk.uncompressed_size} uncompressed bytes")
     if chunk.compression == "zstd":
         try:
             content = zstandard.ZstdDecompressor().decompress(chunk.data, max_output_size=chunk.uncompressed_size)
         except zstandard.ZstdError as error:
-            raise Damage(offset, f"chunk does not decompress ({error})") from None
+            raise Damage(offset, f"{what} does not decompress ({error})") from None
     elif chunk.compression == "":
         content = chunk.data
     else:
-        raise Damage(offset, f"chunk has an unknown compression {chunk.compression!r}")
+        raise Damage(offset, f"{what} has an unknown compression {chunk.compression!r}")
     if len(content) != chunk.uncompressed_size:
-        raise Damage(offset, f"chunk holds {len(content)} bytes, its header says {chunk.uncompressed_size}")
+        raise Damage(offset, f"{what} holds {len(content)} bytes, its header says {chunk.uncompressed_size}")
     if chunk.uncompressed_crc != 0 and zlib.crc32(content) != chunk.uncompressed_crc:
-        raise Damage(offset, "chunk CRC mismatch")
+        raise Damage(offset, f"{what}: CRC mismatch")
     return content
 
 

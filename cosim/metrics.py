@@ -64,8 +64,9 @@ def _max(values: np.ndarray) -> float:
     return float(np.max(values)) if values.size else float("nan")
 
 
-def _needed(log: Log):
-    """The log's scenario, or a LogError naming what a metrics computation misses."""
+def scenario_of(log: Log):
+    """The scenario of a log of this project's scenarios, or a LogError naming what the log
+    lacks for metrics, figures or a replay (an MCAP from another program, say)."""
     for topic in ("/plant", "/planner"):
         if topic not in log.signals:
             raise LogError(f"the log has no {topic} channel: it is not a log of this project's scenarios")
@@ -89,7 +90,7 @@ def compute(log: Log) -> Metrics:
     """The metrics of a run; NaN where there is nothing to measure (errors of a run shorter than
     the settling time, a bypass that did not happen). A log that lacks what they need is a
     LogError."""
-    scenario = _needed(log)
+    scenario = scenario_of(log)
     plant, planner = log["/plant"], log["/planner"]
     t = plant["t"]
     ts = scenario.simulation.step_s

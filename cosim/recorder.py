@@ -46,9 +46,9 @@ class SignalRecorder:
     def stop(self, error: str | None) -> None:
         for name, rows in self._rows.items():
             names = self._names.get(name, [])
-            columns = {field: np.array([], dtype=float) for field in names}
+            columns = {signal: np.array([], dtype=float) for signal in names}
             # a signal keeps its type for the whole run: strings (modes, detections) or numbers
-            for field, values in zip(names, zip(*rows)):
-                columns[field] = list(values) if isinstance(values[0], str) else np.array(values, dtype=float)
+            for signal, values in zip(names, zip(*rows)):
+                columns[signal] = list(values) if isinstance(values[0], str) else np.array(values, dtype=float)
             self.log.signals[f"/{name}"] = columns
             self.log.log_times[f"/{name}"] = np.arange(len(rows), dtype=np.int64) * self.step_ns

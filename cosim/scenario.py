@@ -176,10 +176,20 @@ def _type_name(value) -> str:
 
 def _number(value, where: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(f"{where}: expected a number, got {_type_name(value)} {value!r}")
-    if not math.isfinite(value):
+        raise ScenarioError(f"{where}: expected a number, got {_type_name(value)} {_shown(value)}")
+    try:
+        number = float(value)
+    except OverflowError:
+        raise ScenarioError(f"{where}: {_shown(value)} is too large for a number") from None
+    if not math.isfinite(number):
         raise ScenarioError(f"{where}: expected a finite number, got {value!r}")
-    return float(value)
+    return number
+
+
+def _shown(value) -> str:
+    """A value for a one-line message, cut short."""
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def _check_range(value: float, limits: dict, where: str) -> None:
@@ -198,9 +208,10 @@ def _value(hint, value, where: str, limits: dict):
         return number
     if hint is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ScenarioError(f"{where}: expected an integer, got {_type_name(value)} {value!r}")
+            raise ScenarioError(f"{where}: expected an integer, got {_type_name(value)} {_shown(value)}")
         if not -2**31 <= value < 2**31:
-            raise ScenarioError(f"{where} = {value}: must fit in 32 bits")
+            raise ScenarioError(f"{where} = {_shown(value)}: must fit in 32 bits")
+        _check_range(value, limits, where)
         return value
     if hint is bool:
         if not isinstance(value, bool):
@@ -212,14 +223,17 @@ def _value(hint, value, where: str, limits: dict):
         return value
     if origin is Literal:
         choices = typing.get_args(hint)
-        if value not in choices or isinstance(value, bool):
+        if not isinstance(value, (str, int)) or isinstance(value, bool) or value not in choices or \
+                type(value) is not type(choices[0]):
             raise ScenarioError(f"{where} = {value!r}: must be one of {', '.join(map(repr, choices))}")
         return value
     if origin is tuple:
         arguments = typing.get_args(hint)
         if not isinstance(value, list):
-            raise ScenarioError(f"{where}: expected an array, got {_type_name(value)} {value!r}")
+            raise ScenarioError(f"{where}: expected an array, got {_type_name(value)} {_shown(value)}")
         if len(arguments) == 2 and arguments[1] is Ellipsis:
+            if len(value) > MAX_ITEMS:
+                raise ScenarioError(f"{where}: {len(value)} items, more than the {MAX_ITEMS} allowed")
             return tuple(_value(arguments[0], item, f"{where}[{i}]", {}) for i, item in enumerate(value))
         if len(value) != len(arguments):
             raise ScenarioError(f"{where}: expected {len(arguments)} values, got {len(value)}")
@@ -240,7 +254,7 @@ def _variant(value, where: str):
         raise ScenarioError(f"{where}: expected a table, got {_type_name(value)} {value!r}")
     family = KINDS[where.split("[")[0]]
     kind = value.get("kind", next(iter(family)))
-    if kind not in family:
+    if not isinstance(kind, str) or kind not in family:
         raise ScenarioError(f"{where}.kind = {kind!r}: must be one of {', '.join(map(repr, family))}")
     return _table(family[kind], value, where, ignore={"kind"})
 
@@ -290,6 +304,10 @@ def _polygon(polygon: Polygon, where: str) -> Polygon:
 
 
 NAME = re.compile(r"\w[\w .+-]{0,99}")
+# Limits checked before any work or allocation (the README states them).
+MAX_STEPS = 200_000  # steps of a run: 2000 s at 0.01 s, a log of about 500 MB
+MAX_WINDOW_STEPS = 10_000  # steps of an estimator window, a synchronisation window, a lookahead
+MAX_ITEMS = 1_000  # obstacles of a scenario, vertices of a polygon
 
 
 def _scenario(scenario: Scenario, where: str) -> Scenario:
@@ -297,11 +315,23 @@ def _scenario(scenario: Scenario, where: str) -> Scenario:
         raise ScenarioError(f"name = {scenario.name!r}: must be a plain file name (letters, digits, space, _ . + -; "
                             "no path separator, no '..', at most 100 characters): output files are named after it")
     step, stop = scenario.simulation.step_s, scenario.simulation.stop_time_s
+    if not stop / step <= MAX_STEPS:
+        raise ScenarioError(f"simulation.stop_time_s = {stop!r}: more than {MAX_STEPS} steps of {step!r} s "
+                            "(the most a run may have)")
     if abs(round(stop / step) * step - stop) > 1e-9 * max(1.0, stop):
         raise ScenarioError(f"simulation.stop_time_s = {stop!r}: must be a multiple of simulation.step_s = {step!r}")
     window = getattr(scenario.controller, "window_s", None)
+    windows = {"controller.window_s": window, "synchronisation.window_s": scenario.synchronisation.window_s,
+               "controller.lookahead_s": getattr(scenario.controller, "lookahead_s", None),
+               "controller.stage_s": getattr(scenario.controller, "stage_s", None)}
+    for key, value in windows.items():
+        if value is not None and not value / step <= MAX_WINDOW_STEPS:
+            raise ScenarioError(f"{key} = {value!r}: more than {MAX_WINDOW_STEPS} steps of {step!r} s")
     if window is not None and round(window / step) < 2:
         raise ScenarioError(f"controller.window_s = {window!r}: must span at least 2 steps of {step!r} s")
+    if getattr(scenario.controller, "horizon_steps", 0) > MAX_WINDOW_STEPS // 10:
+        raise ScenarioError(f"controller.horizon_steps = {scenario.controller.horizon_steps}: "
+                            f"more than {MAX_WINDOW_STEPS // 10}")
     x, y = scenario.start_position()
     for i, obstacle in enumerate(scenario.obstacles):
         if obstacle.distance((x, y)) < 0.0:  # a start inside a danger zone is fine: the car escapes
@@ -318,6 +348,8 @@ def parse(text: str, origin: str = "<scenario>") -> Scenario:
         table = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
         raise ScenarioError(f"{origin}: not valid TOML: {error}") from None
+    except RecursionError:
+        raise ScenarioError(f"{origin}: not valid TOML: nested too deeply") from None
     table.setdefault("name", Path(origin).stem)
     try:
         return _table(Scenario, table, "")
@@ -352,7 +384,11 @@ def to_record(scenario: Scenario) -> dict[str, str]:
 
 def from_record(record: dict[str, str], origin: str = "log") -> Scenario:
     """The scenario a log was run with, from its `scenario` metadata record (to_record's inverse)."""
-    return from_dict({key: json.loads(value) for key, value in record.items()}, f"{origin} (scenario record)")
+    try:
+        data = {key: json.loads(value) for key, value in record.items()}
+    except ValueError as error:
+        raise ScenarioError(f"{origin} (scenario record): not JSON ({error})") from None
+    return from_dict(data, f"{origin} (scenario record)")
 
 
 def kind_of(part) -> str:

@@ -22,7 +22,7 @@ from controllers.nmpc import Nmpc
 from controllers.pure_pursuit import PurePursuit
 from controllers.planner import Planner
 from controllers.sensor import ObstacleSensor
-from cosim.errors import require
+from cosim.errors import UsageError, require
 from cosim.fmu import Fmu
 from cosim.master import Connection, Execution
 from cosim.mcap_log import McapLogger
@@ -167,7 +167,10 @@ def run(scenario: Scenario, scenario_text: str, log_path: str | Path, fmu: Path 
         execution = system(scenario, PlantBlock(instance, plant_parameters(scenario)),
                            [logger, recorder] if live is None else [logger, recorder, Pacer()])
         if live is not None:
-            server = foxglove.start_server(name="dubins-cosim", host=live[0], port=live[1], context=logger.context)
+            try:
+                server = foxglove.start_server(name="dubins-cosim", host=live[0], port=live[1], context=logger.context)
+            except Exception as error:  # foxglove-sdk raises its own errors for a port in use, a bad host
+                raise UsageError(f"the live server on {live[0]}:{live[1]} could not start: {error}") from None
             if progress is not None:
                 progress(f"live: Foxglove WebSocket server on ws://{live[0]}:{server.port}")
         loop_started = time.perf_counter()
