@@ -132,6 +132,9 @@ def _run_one(path: Path, args, out: Path | None) -> tuple[str, str]:
     scenario, text = load(path)
     if args.fmi is not None:
         scenario = dataclasses.replace(scenario, simulation=dataclasses.replace(scenario.simulation, fmi_version=args.fmi))
+    if args.schedule is not None:
+        scenario = dataclasses.replace(scenario, simulation=dataclasses.replace(scenario.simulation,
+                                                                                schedule=args.schedule))
     live = (args.live_host, args.live_port) if args.live else None
     if live is not None and not _loopback(args.live_host):
         _progress(f"warning: --live-host {args.live_host} is not a loopback address: anyone who reaches it "
@@ -415,6 +418,8 @@ def parser() -> argparse.ArgumentParser:
                       help=f"scenario TOML file, or the name of a bundled one (default: {DEFAULT_SCENARIO})")
     run_.add_argument("--all", action="store_true", help="run every bundled scenario (scenarios/)")
     run_.add_argument("--fmi", type=int, choices=(2, 3), help="FMI version of the plant FMU (default: the scenario's)")
+    run_.add_argument("--schedule", choices=("gauss-seidel", "jacobi"),
+                      help="the master's schedule (default: the scenario's, gauss-seidel unless it says)")
     run_.add_argument("--out", type=Path, help="log file (default: runs/<scenario>.mcap)")
     run_.add_argument("--fmu", type=Path, help=FMU_HELP)
     run_.add_argument("--live", action="store_true",

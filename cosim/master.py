@@ -20,6 +20,15 @@ Step k of the algorithm (t_k = k h, from the integer k):
 4. let every observer see every input and output of every block at t_k;
 5. unless k is the last step, advance every simulator from t_k to t_k + h.
 
+Two schedules, by name. ``gauss-seidel`` (the default, the paper's discrete-time control): a
+simulator steps from t_k with what the sampled blocks computed from the outputs at t_k,
+u_k = f(y_k) held over [t_k, t_k+1). ``jacobi`` (libcosim's fixed-step algorithm, where every
+block steps at once from the values exchanged at the communication point): an input that a
+sampled block feeds to a simulator is the value that block computed at the previous step,
+f(y_k-1) over [t_k, t_k+1) (at k = 0 the simulator's default for that input). Inputs that a
+simulator feeds are the same in both: a simulator's outputs at t_k are those of its state at
+t_k. Observers see the inputs the simulators actually step with.
+
 A block that raises, returns other signals than it declares, or feeds a simulator a value that
 is not a finite number stops the run with an ExecutionError naming the block, the signal and
 the time; the observers are stopped with that message first.
@@ -97,6 +106,9 @@ class Connection:
         return f"{self.source_block}.{self.source_signal} -> {self.target_block}.{self.target_signal}"
 
 
+SCHEDULES = ("gauss-seidel", "jacobi")
+
+
 @dataclass
 class Execution:
     """A system of blocks and connections, stepped with a fixed step h from t = 0 to stop_time."""
@@ -107,6 +119,7 @@ class Execution:
     stop_time: float = 20.0
     observers: list = field(default_factory=list)
     timing: bool = False  # record the wall-clock time of each sampled block's step()
+    schedule: str = "gauss-seidel"  # or "jacobi" (see the module's docstring)
 
     def __post_init__(self):
         self.by_name = {}
@@ -119,9 +132,12 @@ class Execution:
                 raise ConfigurationError(f"block {block.name}: {sorted(set(block.inputs) & set(block.outputs))} "
                                          "are both inputs and outputs")
             self.by_name[block.name] = block
+        if self.schedule not in SCHEDULES:
+            raise ConfigurationError(f"schedule {self.schedule!r} must be one of {', '.join(SCHEDULES)}")
         self.sources = self._check_connections()
         self.sampled = self._dependency_order([b for b in self.blocks if isinstance(b, SampledBlock)])
         self.simulators = [b for b in self.blocks if isinstance(b, SimulatorBlock)]
+        self.delayed = self._delayed_inputs() if self.schedule == "jacobi" else None
         if not (math.isfinite(self.step_size) and self.step_size > 0):
             raise ConfigurationError(f"step size {self.step_size} s must be > 0")
         self.n_steps = round(self.stop_time / self.step_size)
@@ -178,6 +194,19 @@ class Execution:
                 plan.append((signal, self.signals[source[0]], source[1]))
         return plan
 
+    def _delayed_inputs(self) -> dict[str, list[str]]:
+        """Per simulator, the inputs that sampled blocks feed: delayed one step under jacobi,
+        and their simulator's defaults until then (so each needs one)."""
+        sampled = {b.name for b in self.sampled}
+        delayed = {}
+        for block in self.simulators:
+            delayed[block.name] = [s for s in block.inputs if self.sources.get((block.name, s), ("",))[0] in sampled]
+            missing = [s for s in delayed[block.name] if s not in getattr(block, "defaults", {})]
+            if missing:
+                raise ConfigurationError(f"input {block.name}.{missing[0]} needs a default: under the jacobi "
+                                         "schedule it holds that until its source has computed a value")
+        return delayed
+
     def _fail(self, block, signal, t, problem) -> ExecutionError:
         where = f"block {block}" + (f", signal {signal}" if signal else "")
         return ExecutionError(f"{where}, t = {t:.2f} s: {problem}", block, signal, t)
@@ -216,6 +245,8 @@ class Execution:
                    for b in self.sampled]
         clock = time.perf_counter_ns
         simulators = [(b, self.signals[b.name], self._input_plan(b), b.outputs.keys()) for b in self.simulators]
+        delayed = self.delayed
+        held = {b.name: {s: b.defaults[s] for s in delayed[b.name]} for b in self.simulators} if delayed else None
         finite = self._finite
         started = []
         error = None
@@ -249,6 +280,10 @@ class Execution:
                 commands = []
                 for block, record, plan, _ in simulators:
                     inputs = {signal: source[key] for signal, source, key in plan}
+                    if delayed is not None:  # jacobi: what the sampled blocks computed at the previous step
+                        computed = {signal: inputs[signal] for signal in delayed[block.name]}
+                        inputs.update(held[block.name])
+                        held[block.name] = computed
                     if not finite(inputs.values()):
                         raise self._bad_command(block, inputs, t)
                     record.update(inputs)

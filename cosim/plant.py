@@ -22,7 +22,7 @@ class PlantBlock:
 
     inputs = INPUTS
     outputs = OUTPUTS
-    defaults = {"p_ext": 0.0}
+    defaults = {"u1": 0.0, "u2": 0.0, "p_ext": 0.0}  # u1, u2: before a controller has spoken (jacobi)
 
     def __init__(self, fmu: Fmu, parameters: Mapping[str, Any], name: str = "plant", start_time: float = 0.0):
         self.name = name

@@ -35,6 +35,7 @@ class Simulation:
     step_s: float = field(default=0.01, metadata=POSITIVE)
     stop_time_s: float = field(default=20.0, metadata=POSITIVE)
     fmi_version: Literal[2, 3] = 2
+    schedule: Literal["gauss-seidel", "jacobi"] = "gauss-seidel"
 
 
 @dataclass(frozen=True)

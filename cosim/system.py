@@ -138,7 +138,7 @@ def system(scenario: Scenario, plant, observers=(), timing: bool = True) -> Exec
     controllers = controller_blocks(scenario)
     return Execution([plant, *controllers], [Connection.parse(c) for c in connections(controllers[-1])],
                      step_size=scenario.simulation.step_s, stop_time=scenario.simulation.stop_time_s,
-                     observers=list(observers), timing=timing)
+                     observers=list(observers), timing=timing, schedule=scenario.simulation.schedule)
 
 
 def controller_ns(execution: Execution) -> np.ndarray:

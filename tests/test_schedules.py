@@ -1,0 +1,70 @@
+"""The master's two schedules: Gauss-Seidel (the default) and Jacobi (libcosim's fixed-step
+algorithm: a discrete block's output reaches a simulator one step later)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cosim import campaign, robustness
+from cosim.master import ConfigurationError, Connection, Execution
+from cosim.metrics import compute
+from cosim.scenario import ScenarioError, from_dict, parse, to_dict
+
+
+def _record(fmus, schedule: str):
+    data = campaign.plain(to_dict(robustness.base_scenario("heol")))
+    data["simulation"]["schedule"] = schedule
+    scenario = from_dict(data)
+    log, _ = campaign.record(scenario, fmus[2])
+    return log
+
+
+def test_gauss_seidel_applies_the_command_of_the_same_step(fmus):
+    log = _record(fmus, "gauss-seidel")
+    assert np.array_equal(log["/plant"]["u1"], log["/controller"]["u1"])
+    assert np.array_equal(log["/plant"]["u2"], log["/controller"]["u2"])
+
+
+def test_jacobi_applies_the_command_of_the_previous_step(fmus):
+    log = _record(fmus, "jacobi")
+    plant, controller = log["/plant"], log["/controller"]
+    assert plant["u1"][0] == 0.0 and plant["u2"][0] == 0.0  # the plant's defaults until the controller spoke
+    assert np.array_equal(plant["u1"][1:], controller["u1"][:-1])
+    assert np.array_equal(plant["u2"][1:], controller["u2"][:-1])
+    # the controllers still see the plant's outputs of the same communication point
+    assert np.array_equal(log["/controller"]["x_meas"], plant["x_meas"])
+    gauss = compute(_record(fmus, "gauss-seidel"))
+    jacobi = compute(log)
+    assert not jacobi.collision and jacobi.rms_error_m > gauss.rms_error_m  # a step of delay costs a little
+
+
+def test_a_schedule_must_be_known():
+    with pytest.raises(ConfigurationError, match="schedule 'parallel'"):
+        Execution([], [], schedule="parallel")
+    with pytest.raises(ScenarioError, match="simulation.schedule = 'parallel'"):
+        parse('[simulation]\nschedule = "parallel"\n', "s")
+
+
+class _Sim:
+    name, inputs, outputs = "sim", {"u": ""}, {"y": ""}
+
+    def read(self, t):
+        return {"y": 0.0}
+
+    def advance(self, t, h, inputs):
+        pass
+
+
+class _Gain:
+    name, inputs, outputs = "gain", {"y": ""}, {"u": ""}
+
+    def step(self, k, t, inputs):
+        return {"u": 2.0 * inputs["y"]}
+
+
+def test_under_jacobi_a_simulator_input_fed_by_a_discrete_block_needs_a_default():
+    connections = [Connection.parse("sim.y -> gain.y"), Connection.parse("gain.u -> sim.u")]
+    Execution([_Sim(), _Gain()], connections, stop_time=0.1)  # fine under gauss-seidel
+    with pytest.raises(ConfigurationError, match="input sim.u needs a default"):
+        Execution([_Sim(), _Gain()], connections, stop_time=0.1, schedule="jacobi")
