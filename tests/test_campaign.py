@@ -126,3 +126,23 @@ def test_a_campaign_survives_invalid_and_failing_runs(failing_campaigns):
             log = read_log(out / "logs" / f"run-{int(row['run']):05d}.mcap")
             assert "diverged" in log.metadata["error"]["message"]
         assert f"run {invalid[0]['run']} failed: ScenarioError" in result.stderr
+
+
+def _dies_on_run_3(task):
+    """A campaign run that kills its worker process when it is run 3 (test stand-in)."""
+    import os
+
+    if task[2] == 3:
+        os._exit(1)
+    return {"run": task[2], "error": ""}, {"median": 1.0, "mean": 1.0, "loop_s": 0.0}
+
+
+def test_a_worker_that_dies_takes_only_its_own_run_with_it(monkeypatch):
+    from cosim import campaign
+
+    monkeypatch.setattr(campaign, "run_task", _dies_on_run_3)  # the forked workers inherit it
+    tasks = [(None, 0, i, [], None) for i in range(10)]
+    results = campaign.run_local(tasks, 2)
+    assert [row["run"] for row, _ in results] == list(range(10))
+    assert [i for i, (row, _) in enumerate(results) if row["error"]] == [3]
+    assert "worker process died" in results[3][0]["error"]
