@@ -4,8 +4,8 @@ observed by the MCAP logger; and one run of it."""
 from __future__ import annotations
 
 import hashlib
-import math
 import json
+import math
 import sys
 import time
 import zipfile
