@@ -207,7 +207,7 @@ class Planner:
             entry, exit_ = self._crossing(hull, r_now) or (r_now, r_now)
             detour = None
             if self.heading_limit is not None and start_point is None:
-                detour = self._limited_detour(r_now, position, cluster)
+                detour = self._limited_detour(r_now, position, cluster, hull)
             if detour is None:
                 detour = self._taut_detour(r_now, entry, exit_, position, start_point, hull)
             path, side, r_a, r_b, starts_now = detour
@@ -221,7 +221,7 @@ class Planner:
         self.handled |= cluster
         self.bypass = Bypass(path=path, cumulative=cumulative, rejoin_s=cumulative[-2], speed=speed,
                              r_start=r_a, r_low=r_now if start_point is not None else r_a, t_b=r_b, side=side,
-                             obstacle=first, started_t=t if starts_now or start_point is not None else None)
+                             obstacle=first, started_t=t if starts_now else None)
 
     def _taut_detour(self, r_now: float, entry: float, exit_: float, position, start_point, hull):
         """The taut string (tangent - boundary - tangent) round the hull, from a point `lead`
@@ -249,9 +249,9 @@ class Planner:
             path = left if side == "left" else right
         else:
             path, side = [a, b], self.side if self.side != "shorter" else "right"
-        return escape + path, side, r_a, r_b, bool(escape) or a is position
+        return escape + path, side, r_a, r_b, bool(escape) or a is position or start_point is not None
 
-    def _limited_detour(self, r_now: float, position, cluster):
+    def _limited_detour(self, r_now: float, position, cluster, full):
         """A detour whose heading stays within +-heading_limit, for a tracker that cannot turn
         further (MFPC, which also needs x to increase: its references here all have dx/dt > 0).
 
@@ -272,13 +272,14 @@ class Planner:
         zone leaves it this way).
         None when no try works: the taut string is used.
 
+        full: the convex hull of the cluster's zones at the full margin.
+
         Returns (path, side, r_a, r_b, starts now) or None."""
         times = r_now + self.ts * np.arange(round(self.horizon / self.ts) + 1)
         x, y = self.reference.positions(times)
         if not np.all(np.diff(x) > 0.0):
             return None
         steepest = math.tan(self.heading_limit)
-        full = convex_hull([p for i in cluster for p in self.zones[i]])
         starts = (position,) if polygon_distance(position, full) < 0.0 else (None, position)  # in the zone: from the car
         preferred = "left" if self.side == "left" else "right"
         sides = (preferred, "right" if preferred == "left" else "left")
@@ -298,7 +299,7 @@ class Planner:
         """The Lipschitz envelope below (right) or above (left) the zone, from the reference
         point at times[0] or from the car; see _limited_detour."""
         sign = 1.0 if side == "right" else -1.0  # the left side is the right side with y -> -y
-        ceiling = np.minimum(sign * y, np.where(sign > 0, bottom, -top))
+        ceiling = np.minimum(sign * y, bottom if sign > 0 else -top)
         if car is not None:  # the car's position first, then the reference ahead of it
             ahead = np.flatnonzero(x > car[0] + 1e-9)
             if not ahead.size:

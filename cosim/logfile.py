@@ -25,8 +25,20 @@ from pathlib import Path
 
 import numpy as np
 import orjson
-from mcap.records import Attachment, Channel, Chunk, ChunkIndex, DataEnd, Footer, Message, Metadata, Schema
-from mcap.records import AttachmentIndex, MetadataIndex, Statistics
+from mcap.records import (
+    Attachment,
+    AttachmentIndex,
+    Channel,
+    Chunk,
+    ChunkIndex,
+    DataEnd,
+    Footer,
+    Message,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Statistics,
+)
 from mcap.writer import CompressionType, Writer
 
 from cosim.errors import LogError
@@ -78,8 +90,7 @@ class _Reader:
     """One linear pass over a log's records, collecting what read_log returns and what the
     summary must agree with."""
 
-    def __init__(self, path: Path):
-        self.path = path
+    def __init__(self):
         self.log = Log()
         self.schemas: dict[int, Schema] = {}
         self.channels: dict[int, tuple[Channel, _Checks, bool]] = {}
@@ -87,8 +98,9 @@ class _Reader:
         self.times: dict[str, list[int]] = {}
         self.counts: dict[int, int] = {}
         self.chunks: list[tuple[int, int, Chunk]] = []
+        # (offset, length, name) of each metadata record and attachment, for the summary's indexes
         self.metadata_at: list[tuple[int, int, str]] = []
-        self.attachments_at: list[tuple[int, int, Attachment]] = []
+        self.attachments_at: list[tuple[int, int, str]] = []
 
     def take(self, framed: Framed) -> None:
         record = framed.record
@@ -110,7 +122,7 @@ class _Reader:
             self.metadata_at.append((framed.offset, framed.end - framed.offset, record.name))
         elif isinstance(record, Attachment):
             self.log.attachments[record.name] = bytes(record.data)
-            self.attachments_at.append((framed.offset, framed.end - framed.offset, record))
+            self.attachments_at.append((framed.offset, framed.end - framed.offset, record.name))
 
     def _message(self, offset: int, message: Message) -> None:
         if message.channel_id not in self.channels:
@@ -187,18 +199,16 @@ def _summary(reader: _Reader, data: bytes, start: int) -> None:
                 at, length, chunk.message_start_time, chunk.message_end_time, chunk.compression, len(chunk.data),
                 chunk.uncompressed_size):
             raise Damage(framed.offset, f"the summary's index of the chunk at byte {at} disagrees with the chunk")
-    _check_index(records, MetadataIndex, [(at, length, name) for at, length, name in reader.metadata_at],
-                 lambda r: (r.offset, r.length, r.name), "metadata")
-    _check_index(records, AttachmentIndex, [(at, length, a.name) for at, length, a in reader.attachments_at],
-                 lambda r: (r.offset, r.length, r.name), "attachment")
+    _check_index(records, MetadataIndex, reader.metadata_at, "metadata")
+    _check_index(records, AttachmentIndex, reader.attachments_at, "attachment")
     for framed in records:
         if isinstance(framed.record, Statistics):
             _check_statistics(framed, reader)
 
 
-def _check_index(records, kind, actual, key, what: str) -> None:
+def _check_index(records, kind, actual: list[tuple[int, int, str]], what: str) -> None:
     indexes = [f for f in records if isinstance(f.record, kind)]
-    if indexes and [key(f.record) for f in indexes] != actual:
+    if indexes and [(f.record.offset, f.record.length, f.record.name) for f in indexes] != actual:
         raise Damage(indexes[0].offset, f"the summary's {what} index disagrees with the data")
 
 
@@ -235,7 +245,7 @@ def read_log(path: str | Path) -> Log:
     if len(data) < 2 * len(MAGIC) or not data.endswith(MAGIC):
         raise LogError(f"{path}: the file is truncated or was not finished (no footer); "
                        f"run `cosim recover {path} RECOVERED.mcap` and use the recovered file")
-    reader = _Reader(path)
+    reader = _Reader()
     try:
         _summary(reader, data, _data_section(reader, data))
     except Damage as damage:
