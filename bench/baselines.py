@@ -14,9 +14,9 @@ import argparse
 import dataclasses
 import time
 
-from cosim import campaign
+from cosim.campaigns import campaign
 from cosim.cli import resolve_scenario
-from cosim.scenario import Nmpc, PurePursuit, load
+from cosim.loop.scenario import Nmpc, PurePursuit, load
 from fmu_plant.build import cached_fmu
 
 

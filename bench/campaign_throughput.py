@@ -17,13 +17,13 @@ import argparse
 import statistics
 import time
 
-from cosim import campaign
+from cosim.campaigns import campaign
 from cosim.cli import resolve_scenario
-from cosim.fmu import Fmu
-from cosim.plant import PlantBlock
-from cosim.recorder import SignalRecorder
-from cosim.scenario import from_dict, load, to_record
-from cosim.system import plant_parameters, system
+from cosim.fmi.fmu import Fmu
+from cosim.log.recorder import SignalRecorder
+from cosim.loop.scenario import from_dict, load, to_record
+from cosim.loop.blocks import plant_parameters, system
+from cosim.loop.run import plant_block
 from fmu_plant.build import cached_fmu
 
 
@@ -37,7 +37,7 @@ def _loop_s(scenario, fmu, repeat: int = 20) -> float:
             task = campaign.tasks(scenario, index + 1, 0, [], fmu)[index]
             run, _ = campaign.run_scenario(from_dict(task[0]), 0, index, [])
             recorder = SignalRecorder({"scenario": to_record(run)})
-            execution = system(run, PlantBlock(instance, plant_parameters(run)), [recorder])
+            execution = system(run, plant_block(instance, plant_parameters(run)), [recorder])
             started = time.perf_counter()
             execution.run()
             times.append(time.perf_counter() - started)

@@ -11,8 +11,8 @@ import sys
 import time
 from pathlib import Path
 
-from cosim.compare import compare
-from cosim.logfile import read_log
+from cosim.analysis.compare import compare
+from cosim.log.logfile import read_log
 
 ROOT = Path(__file__).parent.parent
 

@@ -19,8 +19,8 @@ import time
 import numpy as np
 
 from cosim.cli import resolve_scenario
-from cosim.scenario import load
-from cosim.system import controller_blocks
+from cosim.loop.scenario import load
+from cosim.loop.blocks import controller_blocks
 
 
 def step_times_ns(scenario) -> tuple[np.ndarray, np.ndarray]:

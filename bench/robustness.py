@@ -1,4 +1,4 @@
-"""Robustness over a broad geometry (cosim/robustness.py says what is drawn): for HEOL and MFPC,
+"""Robustness over a broad geometry (cosim/campaigns/robustness.py says what is drawn): for HEOL and MFPC,
 N runs each on 2 local workers; prints the success rate, the worst clearance, the worst
 tracking error after the last bypass, the peak speed and the time on MFPC's heading clamp.
 
@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from cosim import robustness
+from cosim.campaigns import robustness
 from fmu_plant.build import cached_fmu
 
 

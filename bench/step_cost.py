@@ -17,10 +17,12 @@ import time
 from pathlib import Path
 
 from cosim.cli import resolve_scenario
-from cosim.fmu import Fmu
-from cosim.plant import INPUTS, OUTPUTS, PlantBlock
-from cosim.scenario import load
-from cosim.system import plant_parameters, run, system
+from cosim.fmi.fmu import Fmu
+from cosim.loop.blocks import PLANT_INPUTS as INPUTS
+from cosim.loop.blocks import PLANT_OUTPUTS as OUTPUTS
+from cosim.loop.blocks import plant_parameters, system
+from cosim.loop.run import plant_block, run
+from cosim.loop.scenario import load
 from fmu_plant.build import cached_fmu
 
 
@@ -39,7 +41,7 @@ class Frozen:
 def unlogged_loop_s(fmu_path: Path, scenario, frozen: bool) -> float:
     """The closed loop without any observer; with frozen controllers, the FMU and the master only."""
     with Fmu(fmu_path) as fmu:
-        execution = system(scenario, PlantBlock(fmu, plant_parameters(scenario)), [], timing=True)
+        execution = system(scenario, plant_block(fmu, plant_parameters(scenario)), [], timing=True)
         if frozen:
             execution.sampled = [Frozen(b) for b in execution.sampled]
         start = time.perf_counter()

@@ -17,8 +17,6 @@ from pathlib import Path
 # Only what every command needs is imported here; each command imports its own modules, so
 # that `cosim --help` and a single run start quickly (matplotlib, for one, only for figures).
 from cosim.errors import (
-    BuildError,
-    ExecutionError,
     FmuError,
     LogError,
     LogWriteError,
@@ -26,21 +24,18 @@ from cosim.errors import (
     ScenarioError,
     UsageError,
 )
-from fmu_plant.build import DEFAULT_OUT, project_version
+from cosim.master.execution import ExecutionError
+from fmu_plant.build import DEFAULT_OUT, BuildError, project_version
 
 DEFAULT_SCENARIO = "heol_track"
 RUNS = Path("runs")
 FMU_HELP = "use this plant FMU instead of the one built from the sources"
 
 
-def bundled_scenarios() -> dict[str, Path]:
-    """The scenarios shipped with the package, by name."""
-    folder = importlib.resources.files("cosim.scenarios")
-    return {Path(p.name).stem: Path(str(p)) for p in folder.iterdir() if p.name.endswith(".toml")}
-
-
 def resolve_scenario(argument: str) -> Path:
     """A scenario file: the path as given, else the bundled scenario of that name."""
+    from cosim.loop.scenario import bundled_scenarios
+
     path = Path(argument)
     if path.exists() or path.suffix == ".toml":
         return path
@@ -125,9 +120,9 @@ def _row(name: str, fmi, metrics: dict, controller_ns=None, failed: bool = False
 
 def _run_one(path: Path, args, out: Path | None) -> tuple[str, str]:
     """Run one scenario (and plot it with --plots); its metrics row and its log path."""
-    from cosim.metrics import compute
-    from cosim.scenario import load
-    from cosim.system import run
+    from cosim.analysis.metrics import compute
+    from cosim.loop.scenario import load
+    from cosim.loop.run import run
 
     scenario, text = load(path)
     if args.fmi is not None:
@@ -142,7 +137,7 @@ def _run_one(path: Path, args, out: Path | None) -> tuple[str, str]:
     result = run(scenario, text, out or RUNS / f"{scenario.name}.mcap", fmu=args.fmu, progress=_progress, live=live)
     log = result.log  # the signals as written, kept in memory: no need to read the file back
     if args.plots:
-        from cosim.plots import write_figures
+        from cosim.analysis.plots import write_figures
 
         folder = args.plots_dir / scenario.name if args.plots_dir else figures_folder(result.log_path)
         write_figures(log, folder)
@@ -199,7 +194,9 @@ def command_run(args) -> int:
     if args.all:
         if args.scenario is not None or args.out is not None:
             raise UsageError("--all runs every bundled scenario: give no SCENARIO and no --out")
-        paths = [bundled_scenarios()[name] for name in sorted(bundled_scenarios())]
+        from cosim.loop.scenario import bundled_scenarios
+
+        paths = [path for _, path in sorted(bundled_scenarios().items())]
     else:
         paths = [resolve_scenario(args.scenario or DEFAULT_SCENARIO)]
     if args.out is not None:
@@ -212,9 +209,9 @@ def command_run(args) -> int:
 
 
 def command_metrics(args) -> int:
-    from cosim.logfile import read_log
-    from cosim.metrics import compute
-    from cosim.scenario import from_record
+    from cosim.log.logfile import read_log
+    from cosim.analysis.metrics import compute
+    from cosim.loop.scenario import from_record
 
     rows, failed = [], []
     for path in args.logs:
@@ -237,7 +234,7 @@ def command_metrics(args) -> int:
 
 
 def _tolerance_options(command) -> None:
-    from cosim.compare import DEFAULT_ATOL, DEFAULT_RTOL
+    from cosim.analysis.compare import DEFAULT_ATOL, DEFAULT_RTOL
 
     command.add_argument("--rtol", type=float, default=DEFAULT_RTOL, help=f"relative tolerance (default {DEFAULT_RTOL:g})")
     command.add_argument("--atol", type=float, default=DEFAULT_ATOL, help=f"absolute tolerance (default {DEFAULT_ATOL:g})")
@@ -248,7 +245,7 @@ def _tolerance_options(command) -> None:
 
 def _tolerances(args, golden) -> dict[str, float]:
     """The per-signal tolerances of the options, checked against the golden log (one line if bad)."""
-    from cosim.compare import check_tolerances, parse_tolerances
+    from cosim.analysis.compare import check_tolerances, parse_tolerances
 
     try:
         tolerances = parse_tolerances(args.tol)
@@ -259,8 +256,8 @@ def _tolerances(args, golden) -> dict[str, float]:
 
 
 def _report(new: Path, golden_path: Path, golden, args) -> int:
-    from cosim.compare import compare, format_report
-    from cosim.logfile import read_log
+    from cosim.analysis.compare import compare, format_report
+    from cosim.log.logfile import read_log
 
     tolerances = _tolerances(args, golden)
     report = compare(read_log(new), golden, rtol=args.rtol, atol=args.atol, tolerances=tolerances)
@@ -270,8 +267,8 @@ def _report(new: Path, golden_path: Path, golden, args) -> int:
 
 def _project_log(path: Path):
     """A verified log of this project's scenarios, or a LogError naming the file."""
-    from cosim.logfile import read_log
-    from cosim.metrics import scenario_of
+    from cosim.log.logfile import read_log
+    from cosim.analysis.metrics import scenario_of
 
     log = read_log(path)
     try:
@@ -282,7 +279,7 @@ def _project_log(path: Path):
 
 
 def command_plot(args) -> int:
-    from cosim.plots import write_figures
+    from cosim.analysis.plots import write_figures
 
     log = _project_log(args.log)
     for path in write_figures(log, args.out or figures_folder(args.log)):
@@ -307,9 +304,9 @@ def _metres(value) -> str:
 def command_campaign(args) -> int:
     from tqdm import tqdm
 
-    from cosim import campaign
-    from cosim.scenario import load
-    from cosim.system import run
+    from cosim.campaigns import campaign
+    from cosim.loop.scenario import load
+    from cosim.loop.run import run
     from fmu_plant.build import cached_fmu
 
     _check_fmu(args)
@@ -371,14 +368,14 @@ def command_campaign(args) -> int:
 
 
 def command_compare(args) -> int:
-    from cosim.logfile import read_log
+    from cosim.log.logfile import read_log
 
     return _report(args.new, args.golden, read_log(args.golden), args)
 
 
 def command_replay(args) -> int:
-    from cosim.replay import replay_controllers, replay_full
-    from cosim.scenario import load
+    from cosim.analysis.replay import replay_controllers, replay_full
+    from cosim.loop.scenario import load
 
     _check_fmu(args)
     golden = _project_log(args.log)  # an unreadable log, or another program's, fails here in one line
@@ -394,7 +391,7 @@ def command_replay(args) -> int:
 
 
 def command_recover(args) -> int:
-    from cosim.logfile import recover
+    from cosim.log.logfile import recover
 
     refuse_overwriting("OUT", args.out, args.broken)
     count, skipped = recover(args.broken, args.out)

@@ -2,17 +2,13 @@
 enough for every command to import before it knows what it will run.
 
 Exit code 2 (bad input): UsageError, ScenarioError, LogError, MissingExtra.
-Exit code 1 (a run or a build failed): ExecutionError (cosim.master), FmuError, LogWriteError,
-BuildError (fmu_plant.build).
+Exit code 1 (a run or a build failed): FmuError, LogWriteError, and two defined where they
+arise: ExecutionError (cosim.master.execution) and BuildError (fmu_plant.build).
+
+It imports nothing of the project, so that every layer may import it.
 """
 
 from __future__ import annotations
-
-from cosim.master import ExecutionError
-from fmu_plant.build import BuildError
-
-__all__ = ["BuildError", "ExecutionError", "FmuError", "LogError", "LogWriteError", "MissingExtra", "ScenarioError",
-           "UsageError"]
 
 
 class UsageError(ValueError):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from cosim.fmu import Fmu
+from cosim.fmi.fmu import Fmu
 
 OUTPUTS = ("x", "y", "x_meas", "y_meas", "p")
 TS = 0.01

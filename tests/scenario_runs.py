@@ -5,10 +5,10 @@ from __future__ import annotations
 import dataclasses
 
 from conftest import SCENARIOS
-from cosim.logfile import read_log
-from cosim.metrics import compute
-from cosim.scenario import load, parse
-from cosim.system import run
+from cosim.log.logfile import read_log
+from cosim.analysis.metrics import compute
+from cosim.loop.scenario import load, parse
+from cosim.loop.run import run
 
 
 def run_scenario(folder, name: str, fmus, text: str | None = None, label: str | None = None, **changes):

@@ -126,7 +126,7 @@ PLACES = {
 
 
 def test_a_bypass_with_no_lead_leaves_and_rejoins_just_outside_the_zone(tmp_path, fmus):
-    from cosim.scenario import Avoidance
+    from cosim.loop.scenario import Avoidance
 
     log, metrics = run_scenario(tmp_path, "heol_nominal", fmus, label="no-lead",
                                 avoidance=Avoidance(sensing_range_m=4.0, margin_m=0.5, lead_m=0.0))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from cosim.scenario import Nmpc, PurePursuit, Simulation
+from cosim.loop.scenario import Nmpc, PurePursuit, Simulation
 from scenario_runs import run_scenario
 
 MARGIN_M = 0.5

@@ -1,6 +1,6 @@
 """HEOL and MFPC beyond the paper's geometry: starts inside a danger zone, obstacles below a
 steep descending stretch, late sensing, off-path starts without synchronisation, and a broad
-random campaign (cosim/robustness.py), each for both controllers.
+random campaign (cosim/campaigns/robustness.py), each for both controllers.
 
 Bounds stated for MFPC (docs/algorithms.md, "What MFPC guarantees"): u1 >= u1_min = 0.2 m/s at
 every step (it never reverses); from an on-path start, during the first 2 s, u1 <= 5 m/s and the
@@ -15,9 +15,9 @@ import math
 import numpy as np
 import pytest
 
-from cosim import campaign, robustness
-from cosim.metrics import compute, tracking_error
-from cosim.scenario import from_dict, to_dict
+from cosim.campaigns import campaign, robustness
+from cosim.analysis.metrics import compute, tracking_error
+from cosim.loop.scenario import from_dict, to_dict
 from test_cli import cosim
 
 CONTROLLERS = ("heol", "mfpc")

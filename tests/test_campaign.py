@@ -7,11 +7,11 @@ import json
 import pytest
 
 from conftest import SCENARIOS
-from cosim.campaign import Vary, read_table, run_scenario
-from cosim.logfile import read_log
-from cosim.metrics import compute
-from cosim.replay import replay_full
-from cosim.scenario import load
+from cosim.campaigns.campaign import Vary, read_table, run_scenario
+from cosim.log.logfile import read_log
+from cosim.analysis.metrics import compute
+from cosim.analysis.replay import replay_full
+from cosim.loop.scenario import load
 from test_cli import cosim
 
 ARGS = ["--runs", "6", "--seed", "7", "--vary", "obstacles.0.radius_m=0.8:1.2", "--vary", "avoidance.margin_m=0.4:0.6",
@@ -138,7 +138,7 @@ def _dies_on_run_3(task):
 
 
 def test_a_worker_that_dies_takes_only_its_own_run_with_it(monkeypatch):
-    from cosim import campaign
+    from cosim.campaigns import campaign
 
     monkeypatch.setattr(campaign, "run_task", _dies_on_run_3)  # the forked workers inherit it
     tasks = [(None, 0, i, [], None) for i in range(10)]

@@ -8,8 +8,8 @@ import pytest
 from mcap.reader import make_reader
 
 from conftest import GOLDEN
-from cosim.compare import compare, parse_tolerances
-from cosim.logfile import LogError, read_log, recover, salvage
+from cosim.analysis.compare import compare, parse_tolerances
+from cosim.log.logfile import LogError, read_log, recover, salvage
 from log_edits import copy_log
 from test_cli import cosim
 
@@ -146,7 +146,7 @@ def test_replay_refuses_a_misspelt_tolerance_before_it_runs(tmp_path):
 
 
 def test_assert_log_matches_refuses_a_misspelt_signal():
-    from cosim.testing import assert_log_matches
+    from cosim.analysis.testing import assert_log_matches
 
     with pytest.raises(ValueError, match="no channel '/controler'"):
         assert_log_matches(GOLDEN_LOG, GOLDEN_LOG, tolerances={"/controler.u2": 1e-6})

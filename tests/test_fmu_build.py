@@ -56,7 +56,7 @@ def test_model_description_declares_the_contract(fmu_path):
 
 def test_start_values_are_what_the_binary_reports(fmu_path):
     """The model description (written from Python) and the C code agree on every variable."""
-    from cosim.fmu import Fmu
+    from cosim.fmi.fmu import Fmu
 
     with Fmu(fmu_path) as fmu:
         fmu.initialize(0.0, {})

@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from cosim.fmu import Fmu, FmuError
+from cosim.fmi.fmu import Fmu, FmuError
 
 FMI_ERROR = 3
 
@@ -211,7 +211,7 @@ def test_wrong_instantiation_token(fmu_path):
         )
         messages = []
         if fmu.fmi_version == 2:
-            from cosim.fmu import _fmi2_callbacks
+            from cosim.fmi.fmu import _fmi2_callbacks
 
             callbacks = _fmi2_callbacks(lambda env, name, status, category, message: messages.append(message))
             with pytest.raises(Exception):

@@ -20,7 +20,7 @@ from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 import fmu_plant.model_description as plant_md
-from cosim.fmu import Fmu, FmuError
+from cosim.fmi.fmu import Fmu, FmuError
 from plant_runs import run
 from test_fmu_semantics import NOISY, _run_between
 

@@ -8,7 +8,7 @@ from libcosimpy.CosimManipulator import CosimManipulator
 from libcosimpy.CosimObserver import CosimObserver
 from libcosimpy.CosimSlave import CosimLocalSlave
 
-from cosim.fmu import Fmu
+from cosim.fmi.fmu import Fmu
 from plant_runs import OUTPUTS, inputs, run
 
 PARAMETERS = {"x0": 0.5, "y0": -1.0, "p_amplitude": 0.5, "p_hold": 0.37, "p_seed": 21,

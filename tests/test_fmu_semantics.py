@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim.fmu import Fmu
+from cosim.fmi.fmu import Fmu
 from plant_runs import OUTPUTS, TS, inputs, run
 
 P_ON = {"p_amplitude": 0.5, "p_hold": 0.37, "p_seed": 11}
@@ -182,7 +182,7 @@ def test_serialized_state_restores_in_a_fresh_process(fmu_path, tmp_path):
         f"""
         import json, sys
         sys.path.insert(0, {str(Path(__file__).parent)!r})
-        from cosim.fmu import Fmu
+        from cosim.fmi.fmu import Fmu
         from test_fmu_semantics import _run_between
         with Fmu({str(fmu_path)!r}) as fmu:
             fmu.initialize(0.0, {{}})

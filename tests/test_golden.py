@@ -1,6 +1,6 @@
 """Golden-log regression: every paper scenario, regenerated, matches its log in logs/golden/.
 
-Tolerances: rtol = atol = 1e-9 (cosim.compare's defaults). On the same machine a run is
+Tolerances: rtol = atol = 1e-9 (cosim.analysis.compare's defaults). On the same machine a run is
 bit-identical to its golden log; the tolerance absorbs last-bit differences of the C library's
 transcendental functions elsewhere. After a deliberate change of behaviour, rewrite the golden
 logs with `python -m pytest tests/test_golden.py --update-golden` and commit them.
@@ -13,10 +13,10 @@ import shutil
 import pytest
 
 from conftest import GOLDEN, SCENARIOS
-from cosim.replay import replay_controllers, replay_full
-from cosim.scenario import load
-from cosim.system import run
-from cosim.testing import assert_log_matches
+from cosim.analysis.replay import replay_controllers, replay_full
+from cosim.loop.scenario import load
+from cosim.loop.run import run
+from cosim.analysis.testing import assert_log_matches
 
 PAPER = ["sync_off", "sync_on", "heol_nominal", "heol_perturbed", "mfpc_nominal", "mfpc_perturbed"]
 

@@ -64,8 +64,8 @@ def test_a_websocket_client_on_loopback_gets_the_channels_and_messages(tmp_path,
 
 def test_without_the_option_nothing_listens(tmp_path, fmus, monkeypatch):
     """Halfway through a run without --live, nothing accepts a connection on the live port."""
-    from cosim import system
-    from cosim.scenario import parse
+    from cosim.loop import run as system
+    from cosim.loop.scenario import parse
 
     refused = []
 
@@ -94,7 +94,7 @@ def test_without_the_option_nothing_listens(tmp_path, fmus, monkeypatch):
 def test_the_pacer_keeps_real_time_in_bursts(monkeypatch):
     """It sleeps about once per 0.1 s of simulated time, never lets the run get ahead by more,
     and never sleeps before every step (the controllers' timing would then measure the wake-up)."""
-    from cosim import system
+    from cosim.loop import run as system
 
     clock = {"now": 100.0}
     sleeps = []

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from cosim.master import ConfigurationError, Connection, Execution, ExecutionError
+from cosim.master.execution import ConfigurationError, Connection, Execution, ExecutionError
 
 
 class Integrator:

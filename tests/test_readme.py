@@ -25,7 +25,7 @@ def test_ci_runs_the_readme_test_command():
 
 
 def test_the_readme_example_scenario_is_valid():
-    from cosim.scenario import parse
+    from cosim.loop.scenario import parse
 
     text = (ROOT / "README.md").read_text()
     example = text.split("### Scenario files", 1)[1].split("```toml", 1)[1].split("```", 1)[0]

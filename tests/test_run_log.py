@@ -16,9 +16,9 @@ from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 
 from conftest import SCENARIOS
-from cosim.logfile import read_log
-from cosim.scenario import load
-from cosim.system import run
+from cosim.log.logfile import read_log
+from cosim.loop.scenario import load
+from cosim.loop.run import run
 
 CHANNELS = {
     "/plant": {"t", "u1", "u2", "p_ext", "x", "y", "x_meas", "y_meas", "p"},
@@ -110,7 +110,7 @@ def test_fmi2_and_fmi3_give_the_same_values(tmp_path, fmus, heol_log):
 def test_heol_tracks_r1_under_noise_within_the_predicted_rms(heol_log):
     """For p = 0 the loop is linear in the flat outputs, so the RMS error that 0.1 m of noise
     causes follows from the impulse response of the discrete loop (README, "HEOL tracking")."""
-    from cosim.metrics import compute
+    from cosim.analysis.metrics import compute
     from heol_noise import predicted_rms_error
 
     metrics = compute(read_log(heol_log))
@@ -123,8 +123,8 @@ def test_heol_tracks_r1_under_noise_within_the_predicted_rms(heol_log):
 def test_a_failing_run_leaves_a_finished_log_with_the_error(tmp_path, fmus):
     scenario, text = load(SCENARIOS / "heol_track.toml")
     path = tmp_path / "failed.mcap"
-    from cosim import system
-    from cosim.master import ExecutionError
+    from cosim.loop import blocks as system
+    from cosim.master.execution import ExecutionError
 
     original = system.controller_blocks
 
@@ -159,8 +159,9 @@ def test_a_failing_run_leaves_a_finished_log_with_the_error(tmp_path, fmus):
 KILLED_RUN = textwrap.dedent(
     """
     import dataclasses, sys, time
-    from cosim import system
-    from cosim.scenario import load
+    from cosim.loop import blocks as system
+    from cosim.loop.run import run
+    from cosim.loop.scenario import load
 
     scenario, text = load(sys.argv[1])
     scenario = dataclasses.replace(scenario, simulation=dataclasses.replace(scenario.simulation, stop_time_s=100.0))
@@ -180,7 +181,7 @@ KILLED_RUN = textwrap.dedent(
         return [*others, tracker]
 
     system.controller_blocks = hanging_blocks
-    system.run(scenario, text, sys.argv[2])
+    run(scenario, text, sys.argv[2])
     """
 )
 

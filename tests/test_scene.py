@@ -105,7 +105,7 @@ def test_every_path_of_the_layout_exists_in_the_logs(scene_runs):
 def test_plot_writes_the_figure_set_with_the_obstacle_where_the_scenario_puts_it(tmp_path, scene_runs):
     from matplotlib.patches import Circle
 
-    from cosim.plots import FIGURES, figures, write_figures
+    from cosim.analysis.plots import FIGURES, figures, write_figures
 
     log = scene_runs["heol_nominal"]
     paths = write_figures(log, tmp_path / "figures")
@@ -121,7 +121,7 @@ def test_plot_writes_the_figure_set_with_the_obstacle_where_the_scenario_puts_it
 def test_plot_draws_a_polygon_obstacle(tmp_path, fmus):
     from matplotlib.patches import Polygon
 
-    from cosim.plots import figures
+    from cosim.analysis.plots import figures
 
     text = ('[controller]\nkind = "heol"\n[[obstacles]]\nkind = "polygon"\n'
             'vertices_m = [[9.0, -0.5], [11.0, -1.0], [10.5, 1.0], [9.5, 1.2]]\n')
@@ -153,7 +153,7 @@ def _close_figures():
 
 
 def test_the_plane_shows_the_bypass_above_the_car_and_names_obstacles_and_zones(scene_runs):
-    from cosim.plots import figures
+    from cosim.analysis.plots import figures
 
     plane = figures(scene_runs["heol_nominal"])["xy"].axes[0]
     lines = {line.get_label(): line for line in plane.get_lines()}
@@ -166,7 +166,7 @@ def test_the_plane_shows_the_bypass_above_the_car_and_names_obstacles_and_zones(
 def test_y_and_x_show_the_original_and_the_active_reference(scene_runs):
     import numpy as np
 
-    from cosim.plots import figures
+    from cosim.analysis.plots import figures
 
     log = scene_runs["heol_nominal"]
     drawn = figures(log)
@@ -184,7 +184,7 @@ def test_a_collision_is_marked_where_it_happens(scene_runs):
     import copy
     import json
 
-    from cosim.plots import figures
+    from cosim.analysis.plots import figures
 
     log = copy.deepcopy(scene_runs["heol_nominal"])
     x, y = log["/plant"]["x"][500], log["/plant"]["y"][500]  # t = 5 s: put an obstacle there

@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cosim import campaign, robustness
-from cosim.master import ConfigurationError, Connection, Execution
-from cosim.metrics import compute
-from cosim.scenario import ScenarioError, from_dict, parse, to_dict
+from cosim.campaigns import campaign, robustness
+from cosim.master.execution import ConfigurationError, Connection, Execution
+from cosim.analysis.metrics import compute
+from cosim.loop.scenario import ScenarioError, from_dict, parse, to_dict
 
 
 def _record(fmus, schedule: str):

@@ -47,3 +47,21 @@ def test_the_check_finds_a_dangling_reference(tmp_path):
     page = tmp_path / "page.md"
     page.write_text("See ALGORITHMS.md and docs/nothing.md, and ../shared/DESIGN.md.")
     assert list(_references(page)) == ["ALGORITHMS.md", "docs/nothing.md", "../shared/DESIGN.md"]
+
+
+LAYERS = ["errors", "master", "fmi", "log", "loop", "analysis", "campaigns", "cli"]  # bottom up
+
+
+def test_imports_point_down_the_layers():
+    """A module of cosim/ imports only from its own layer or the layers below it, so that the
+    architecture reads from the package tree (the README's table)."""
+    upward = []
+    for path in sorted((ROOT / "cosim").rglob("*.py")):
+        top = path.relative_to(ROOT / "cosim").parts[0].removesuffix(".py")
+        if top == "__init__":
+            continue
+        layer = LAYERS.index(top)
+        for match in re.finditer(r"^\s*(?:from|import) cosim\.(\w+)", path.read_text(), re.MULTILINE):
+            if match.group(1) in LAYERS and LAYERS.index(match.group(1)) > layer:
+                upward.append((path.relative_to(ROOT).as_posix(), match.group(0).strip()))
+    assert upward == []

@@ -12,7 +12,7 @@ import pytest
 from mcap.reader import make_reader
 
 from conftest import GOLDEN, SCENARIOS
-from cosim.logfile import LogError, read_log, recover
+from cosim.log.logfile import LogError, read_log, recover
 from test_cli import cosim
 
 GOLDEN_LOG = GOLDEN / "heol_nominal.mcap"
@@ -60,7 +60,7 @@ def test_a_flipped_byte_in_the_summary_chunk_index_is_damage(tmp_path):
     """The indexed reader would follow a wrong offset; the verified one refuses the file."""
     from mcap.records import ChunkIndex, Footer
 
-    from cosim.mcap_records import parse
+    from cosim.log.mcap_records import parse
 
     data = bytearray(GOLDEN_LOG.read_bytes())
     footer = parse(bytes(data), len(data) - 8 - 29, len(data) - 8).record

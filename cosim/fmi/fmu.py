@@ -119,9 +119,6 @@ class Fmu:
         except KeyError as error:
             raise FmuError(f"{self.path.name} has no variable {error.args[0]!r}") from None
 
-    def _is_real(self, name: str) -> bool:
-        return self.variables[name].type in ("Real", "Float64")
-
     def set_real(self, vrs: list[int], values) -> None:
         setter = self.raw.setReal if self.fmi_version == 2 else self.raw.setFloat64
         self._call(setter, vrs, list(values))
@@ -130,20 +127,24 @@ class Fmu:
         getter = self.raw.getReal if self.fmi_version == 2 else self.raw.getFloat64
         return self._call(getter, vrs)
 
+    def _typed(self, name: str, verb: str):
+        """fmpy's get or set function for the variable's type (Real, Integer, Boolean)."""
+        kind = self.variables[name].type
+        if kind in ("Real", "Float64"):
+            kind = "Real" if self.fmi_version == 2 else "Float64"
+        elif kind in ("Integer", "Int32", "Enumeration"):
+            kind = "Integer" if self.fmi_version == 2 else "Int32"
+        elif kind != "Boolean":
+            raise FmuError(f"{self.path.name}: variable {name} is of type {kind}, which cannot be read or set here")
+        return getattr(self.raw, f"{verb}{kind}")
+
     def set(self, name: str, value) -> None:
         (vr,) = self.value_references([name])
-        if self._is_real(name):
-            self.set_real([vr], [value])
-        else:
-            setter = self.raw.setInteger if self.fmi_version == 2 else self.raw.setInt32
-            self._call(setter, [vr], [value])
+        self._call(self._typed(name, "set"), [vr], [value])
 
     def get(self, name: str):
         (vr,) = self.value_references([name])
-        if self._is_real(name):
-            return self.get_real([vr])[0]
-        getter = self.raw.getInteger if self.fmi_version == 2 else self.raw.getInt32
-        return self._call(getter, [vr])[0]
+        return self._call(self._typed(name, "get"), [vr])[0]
 
     def step_io(self, input_names, output_names) -> StepIO:
         """Fast, preallocated read/set/step calls for a master's loop."""

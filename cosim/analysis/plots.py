@@ -17,9 +17,9 @@ from matplotlib.patches import Circle as CirclePatch  # noqa: E402
 from matplotlib.patches import Polygon as PolygonPatch  # noqa: E402
 
 from controllers.geometry import Circle  # noqa: E402
-from cosim.metrics import clearance  # noqa: E402
-from cosim.recorder import Log  # noqa: E402
-from cosim.scenario import from_record  # noqa: E402
+from cosim.analysis.metrics import clearance  # noqa: E402
+from cosim.log.recorder import Log  # noqa: E402
+from cosim.loop.scenario import from_record  # noqa: E402
 
 REFERENCE_STYLE = {"color": "red", "linestyle": "-.", "linewidth": 1.2}
 ORIGINAL_STYLE = {"color": "0.55", "linestyle": ":", "linewidth": 1.2}

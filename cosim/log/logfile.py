@@ -42,8 +42,8 @@ from mcap.records import (
 from mcap.writer import CompressionType, Writer
 
 from cosim.errors import LogError
-from cosim.mcap_records import MAGIC, Damage, Framed, chunk_content, next_intact, parse, records_in
-from cosim.recorder import Log
+from cosim.log.mcap_records import MAGIC, Damage, Framed, chunk_content, next_intact, parse, records_in
+from cosim.log.recorder import Log
 
 MAX_LOG_BYTES = 4 * 2**30  # a log larger than this is refused before it is read
 _NUMBER = (int, float)
@@ -299,7 +299,7 @@ def recover(broken: str | Path, out: str | Path) -> tuple[int, list[tuple[int, i
     """Write `out`, a finished, indexed MCAP file holding every intact record of `broken`
     (schemas, channels, messages, metadata, attachments). Returns the number of messages kept
     and the byte ranges skipped."""
-    from cosim.mcap_log import partial_path
+    from cosim.log.mcap_log import partial_path
 
     records, skipped = salvage(broken)
     if not records:

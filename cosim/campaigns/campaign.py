@@ -24,12 +24,12 @@ from pathlib import Path
 import numpy as np
 
 from cosim.errors import require
-from cosim.fmu import Fmu
-from cosim.metrics import Metrics, compute
-from cosim.plant import PlantBlock
-from cosim.recorder import Log, SignalRecorder
-from cosim.scenario import Scenario, ScenarioError, from_dict, to_dict, to_record
-from cosim.system import controller_ns, plant_parameters, system
+from cosim.fmi.fmu import Fmu
+from cosim.analysis.metrics import Metrics, compute
+from cosim.log.recorder import Log, SignalRecorder
+from cosim.loop.scenario import Scenario, ScenarioError, from_dict, to_dict, to_record
+from cosim.loop.blocks import plant_parameters, system
+from cosim.loop.run import controller_ns, plant_block
 
 SEED_LIMIT = 2**31 - 1
 
@@ -159,7 +159,7 @@ def record(scenario: Scenario, fmu) -> tuple[Log, dict]:
     if path not in _instances:
         _instances[path] = Fmu(path, instance_name="plant")
     recorder = SignalRecorder({"scenario": to_record(scenario)})
-    execution = system(scenario, PlantBlock(_instances[path], plant_parameters(scenario)), [recorder])
+    execution = system(scenario, plant_block(_instances[path], plant_parameters(scenario)), [recorder])
     started = time.perf_counter()
     execution.run()
     loop_s = time.perf_counter() - started

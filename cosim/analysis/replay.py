@@ -5,22 +5,21 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from cosim.logfile import Log, read_log
-from cosim.mcap_log import McapLogger
-from cosim.plant import OUTPUTS as PLANT_OUTPUTS
-from cosim.plant import PlantBlock
-from cosim.scenario import Scenario, from_record, to_record
-from cosim.scene import Scene
-from cosim.system import run, system
+from cosim.log.logfile import Log, read_log
+from cosim.log.mcap_log import McapLogger
+from cosim.loop.blocks import PLANT_INPUTS, PLANT_OUTPUTS, system
+from cosim.loop.scenario import Scenario, from_record, to_record
+from cosim.loop.scene import Scene
+from cosim.loop.run import run
 
 
 class LoggedPlant:
     """A simulator block that plays back the plant outputs of a log, step by step."""
 
     name = "plant"
-    inputs = PlantBlock.inputs
-    outputs = PlantBlock.outputs
-    defaults = PlantBlock.defaults
+    inputs = PLANT_INPUTS
+    outputs = PLANT_OUTPUTS
+    defaults = {signal: 0.0 for signal in PLANT_INPUTS}
 
     def __init__(self, log: Log, step_s: float):
         plant = log["/plant"]

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import importlib.resources
 import json
 import math
 import re
@@ -409,3 +410,9 @@ def to_dict(scenario: Scenario) -> dict:
     if data["start"] is None:
         del data["start"]
     return data
+
+
+def bundled_scenarios() -> dict[str, Path]:
+    """The scenarios shipped with the package, by name."""
+    folder = importlib.resources.files("cosim.scenarios")
+    return {Path(p.name).stem: Path(str(p)) for p in folder.iterdir() if p.name.endswith(".toml")}

@@ -11,7 +11,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from cosim.recorder import Log
+from cosim.log.recorder import Log
 
 DEFAULT_RTOL = 1e-9
 DEFAULT_ATOL = 1e-9

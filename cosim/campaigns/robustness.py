@@ -25,10 +25,10 @@ import math
 import numpy as np
 
 from controllers.geometry import obstacle_from_dict
-from cosim import campaign
-from cosim.metrics import clearance, tracking_error
-from cosim.recorder import Log
-from cosim.scenario import Scenario, from_dict, to_dict
+from cosim.campaigns import campaign
+from cosim.analysis.metrics import clearance, tracking_error
+from cosim.log.recorder import Log
+from cosim.loop.scenario import Scenario, from_dict, to_dict
 
 CONTROLLERS = ("heol", "mfpc")
 SETTLE_S = 2.0
@@ -93,8 +93,7 @@ def summarise(log: Log, scenario: Scenario) -> dict:
 
 
 def base_scenario(controller: str) -> Scenario:
-    from cosim.cli import bundled_scenarios
-    from cosim.scenario import load
+    from cosim.loop.scenario import bundled_scenarios, load
 
     return load(bundled_scenarios()[f"{controller}_perturbed"])[0]
 

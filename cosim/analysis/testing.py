@@ -1,6 +1,6 @@
 """A helper for users' own tests: compare a run's log with a golden log.
 
-    from cosim.testing import assert_log_matches
+    from cosim.analysis.testing import assert_log_matches
 
     def test_my_controller_did_not_move(tmp_path):
         ...  # run a scenario into tmp_path / "new.mcap"
@@ -15,8 +15,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from cosim.compare import DEFAULT_ATOL, DEFAULT_RTOL, compare, format_report
-from cosim.logfile import read_log
+from cosim.analysis.compare import DEFAULT_ATOL, DEFAULT_RTOL, compare, format_report
+from cosim.log.logfile import read_log
 
 
 def assert_log_matches(new: str | Path, golden: str | Path, tolerances: dict[str, float] | None = None,

@@ -7,9 +7,9 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from controllers.geometry import Circle
-from cosim.recorder import Log
+from cosim.log.recorder import Log
 from cosim.errors import LogError, ScenarioError
-from cosim.scenario import from_record
+from cosim.loop.scenario import from_record
 
 SETTLING_S = 2.0  # tracking errors are taken over t >= 2 s
 

@@ -1,0 +1,1 @@
+"""What is read from logs: metrics, log comparison, figures, replays and the golden-log helper."""
