@@ -22,6 +22,7 @@ from cosim.errors import (
     LogWriteError,
     MissingExtra,
     ScenarioError,
+    SspError,
     UsageError,
 )
 from cosim.master.execution import ExecutionError
@@ -186,6 +187,10 @@ def refuse_overwriting(option: str, out: Path, *inputs) -> None:
 
 
 def command_run(args) -> int:
+    if args.scenario is not None and args.scenario.endswith(".ssp"):
+        return _run_ssp(args)
+    if args.locals:
+        raise UsageError("--locals goes with an SSP system (cosim run SYSTEM.ssp)")
     _check_fmu(args)
     if args.plots_dir is not None and not args.plots:
         raise UsageError("--plots-dir goes with --plots")
@@ -205,6 +210,33 @@ def command_run(args) -> int:
     for path in paths:
         row, log = _run_one(path, args, args.out)
         print(f"{row}  {log}", flush=True)
+    return 0
+
+
+def _run_ssp(args) -> int:
+    """cosim run SYSTEM.ssp: any SSP system of co-simulation FMUs, logged to MCAP."""
+    from cosim.ssp.run import run_ssp
+
+    path = Path(args.scenario)
+    given = [option for option, used in (("--all", args.all), ("--fmi", args.fmi is not None),
+                                         ("--fmu", args.fmu is not None), ("--live", args.live), ("--plots", args.plots))
+             if used]
+    if given:
+        raise UsageError(f"{given[0]} goes with a scenario, not with an SSP system ({path.name})")
+    out = args.out or RUNS / f"{path.stem}.mcap"
+    refuse_overwriting("--out", out, path)
+    result = run_ssp(path, out, schedule=args.schedule or "gauss-seidel", locals=args.locals)
+    print(f"{path.name}: {result.n_steps} steps in {result.loop_s:.2f} s  {result.log_path}")
+    return 0
+
+
+def command_export(args) -> int:
+    from cosim.export.closed_loop import export
+    from cosim.loop.scenario import load
+
+    scenario, text = load(resolve_scenario(args.scenario))
+    for kind, path in export(scenario, text, args.out, progress=_progress).items():
+        print(f"{kind:<16} {path}")
     return 0
 
 
@@ -410,14 +442,16 @@ def parser() -> argparse.ArgumentParser:
     fmu.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"output folder (default: {DEFAULT_OUT})")
     fmu.set_defaults(handler=command_fmu)
 
-    run_ = commands.add_parser("run", help="run a scenario and write its MCAP log")
-    run_.add_argument("scenario", nargs="?",
-                      help=f"scenario TOML file, or the name of a bundled one (default: {DEFAULT_SCENARIO})")
+    run_ = commands.add_parser("run", help="run a scenario, or an SSP system of FMUs, and write its MCAP log")
+    run_.add_argument("scenario", nargs="?", metavar="SCENARIO|SYSTEM.ssp",
+                      help=f"scenario TOML file, or the name of a bundled one (default: {DEFAULT_SCENARIO}); "
+                           "or an SSP archive, run at its default experiment")
     run_.add_argument("--all", action="store_true", help="run every bundled scenario (scenarios/)")
     run_.add_argument("--fmi", type=int, choices=(2, 3), help="FMI version of the plant FMU (default: the scenario's)")
     run_.add_argument("--schedule", choices=("gauss-seidel", "jacobi"),
                       help="the master's schedule (default: the scenario's, gauss-seidel unless it says)")
-    run_.add_argument("--out", type=Path, help="log file (default: runs/<scenario>.mcap)")
+    run_.add_argument("--out", type=Path, help="log file (default: runs/<scenario or system>.mcap)")
+    run_.add_argument("--locals", action="store_true", help="SSP systems: log every local variable of every FMU too")
     run_.add_argument("--fmu", type=Path, help=FMU_HELP)
     run_.add_argument("--live", action="store_true",
                       help="stream the run to Foxglove over WebSocket, paced to real time (default: nothing listens)")
@@ -427,6 +461,12 @@ def parser() -> argparse.ArgumentParser:
                       help="also write the paper's figures, beside each log in figures/<log name>/")
     run_.add_argument("--plots-dir", type=Path, metavar="DIR", help="with --plots: write them into DIR/<scenario>/ instead")
     run_.set_defaults(handler=command_run)
+
+    export_ = commands.add_parser("export", help="write a scenario's controller FMUs (FMI 2.0, 3.0) and its closed "
+                                                 "loop as an SSP archive")
+    export_.add_argument("scenario", help="scenario TOML file, or the name of a bundled one")
+    export_.add_argument("--out", type=Path, required=True, metavar="DIR", help="folder to write into")
+    export_.set_defaults(handler=command_export)
 
     metrics = commands.add_parser("metrics", help="print the metrics of run logs (docs/algorithms.md section 8)")
     metrics.add_argument("logs", nargs="+", type=Path, metavar="LOG")
@@ -482,7 +522,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     try:
         return args.handler(args)
-    except (ScenarioError, UsageError, LogError, MissingExtra) as error:
+    except (ScenarioError, SspError, UsageError, LogError, MissingExtra) as error:
         print(f"cosim: {error}", file=sys.stderr)
         return 2
     except (ExecutionError, FmuError, BuildError, LogWriteError) as error:

@@ -1,7 +1,7 @@
 """The errors that the command line turns into one line and an exit code, in a module light
 enough for every command to import before it knows what it will run.
 
-Exit code 2 (bad input): UsageError, ScenarioError, LogError, MissingExtra.
+Exit code 2 (bad input): UsageError, ScenarioError, SspError, LogError, MissingExtra.
 Exit code 1 (a run or a build failed): FmuError, LogWriteError, and two defined where they
 arise: ExecutionError (cosim.master.execution) and BuildError (fmu_plant.build).
 
@@ -17,6 +17,11 @@ class UsageError(ValueError):
 
 class ScenarioError(ValueError):
     """A scenario cannot be used; the message is one line naming the key and the problem."""
+
+
+class SspError(ValueError):
+    """An SSP archive cannot be run; the message is one line naming the archive, the element
+    (component, connector, connection, parameter) and the problem."""
 
 
 class LogError(ValueError):

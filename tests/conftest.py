@@ -43,3 +43,51 @@ def pytest_addoption(parser):
 @pytest.fixture(scope="session")
 def update_golden(request):
     return request.config.getoption("--update-golden")
+
+
+@pytest.fixture(scope="session")
+def exported(tmp_path_factory, fmus):
+    """export(name, fmi_version=2): the folder where `cosim export` wrote that bundled scenario
+    (with that plant FMI version), exported once per session."""
+    import dataclasses
+
+    from cosim.export.closed_loop import export
+    from cosim.loop.scenario import load
+
+    done = {}
+
+    def get(name: str, fmi_version: int = 2) -> Path:
+        if (name, fmi_version) not in done:
+            scenario, text = load(SCENARIOS / f"{name}.toml")
+            scenario = dataclasses.replace(scenario, simulation=dataclasses.replace(scenario.simulation,
+                                                                                    fmi_version=fmi_version))
+            folder = tmp_path_factory.mktemp(f"export-{name}-fmi{fmi_version}")
+            export(scenario, text, folder)
+            done[(name, fmi_version)] = folder
+        return done[(name, fmi_version)]
+
+    return get
+
+
+@pytest.fixture(scope="session")
+def scenario_logs(tmp_path_factory, fmus):
+    """log(name, schedule, fmi_version=2): the log of `cosim run` of that bundled scenario, run once per session."""
+    import dataclasses
+
+    from cosim.loop.run import run
+    from cosim.loop.scenario import load
+
+    done = {}
+
+    def get(name: str, schedule: str, fmi_version: int = 2) -> Path:
+        key = (name, schedule, fmi_version)
+        if key not in done:
+            scenario, text = load(SCENARIOS / f"{name}.toml")
+            scenario = dataclasses.replace(scenario, simulation=dataclasses.replace(
+                scenario.simulation, schedule=schedule, fmi_version=fmi_version))
+            path = tmp_path_factory.mktemp("scenario-logs") / f"{name}-{schedule}-fmi{fmi_version}.mcap"
+            run(scenario, text, path)
+            done[key] = path
+        return done[key]
+
+    return get

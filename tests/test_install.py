@@ -22,7 +22,7 @@ import sys
 class _Missing:
     '''Pretend the optional extras are not installed.'''
     def find_spec(self, name, path=None, target=None):
-        if name.split('.')[0] in ('casadi', 'dask', 'distributed'):
+        if name.split('.')[0] in ('casadi', 'dask', 'distributed', 'pythonfmu', 'pythonfmu3'):
             raise ModuleNotFoundError(f"No module named {name!r}", name=name)
 sys.meta_path.insert(0, _Missing())
 sys.argv[0] = 'cosim'
@@ -91,10 +91,11 @@ def test_core_dependencies_leave_out_the_heavy_extras():
     with open(ROOT / "pyproject.toml", "rb") as stream:
         project = tomllib.load(stream)["project"]
     core = " ".join(project["dependencies"])
-    assert "casadi" not in core and "dask" not in core
+    assert "casadi" not in core and "dask" not in core and "pythonfmu" not in core
     extras = project["optional-dependencies"]
     assert any("casadi" in d for d in extras["nmpc"]) and any("dask" in d for d in extras["dask"])
-    assert extras["all"] == ["dubins-cosim[nmpc,dask]"]
+    assert {d.split(">")[0] for d in extras["export"]} == {"pythonfmu", "pythonfmu3"}
+    assert extras["all"] == ["dubins-cosim[nmpc,dask,export]"]
     assert project["license"] == "MIT" and (ROOT / "LICENSE").is_file()
 
 
@@ -107,6 +108,7 @@ def test_a_run_works_without_the_extras(tmp_path, fmus):
 @pytest.mark.parametrize("command, extra", [
     (["run", "{nmpc}"], "nmpc"),
     (["campaign", "heol_nominal", "--runs", "2", "--dask", "local", "--quiet"], "dask"),
+    (["export", "heol_nominal"], "export"),
 ])
 def test_a_command_that_needs_a_missing_extra_names_it(tmp_path, fmus, command, extra):
     nmpc = tmp_path / "nmpc.toml"
@@ -138,5 +140,6 @@ def test_the_wheel_carries_the_layout_license_and_sources_without_warnings(tmp_p
         metadata = next(archive.read(n).decode() for n in names if n.endswith("METADATA"))
     assert "cosim/layout.json" in names
     assert any(n.endswith("licenses/LICENSE") for n in names)
-    assert {"fmu_plant/c/model.c", "fmu_plant/c/fmi3.c", "cosim/scenarios/heol_nominal.toml"} <= names
+    assert {"fmu_plant/c/model.c", "fmu_plant/c/fmi3.c", "cosim/scenarios/heol_nominal.toml",
+            "cosim/export/slave_fmi2.py", "cosim/export/slave_fmi3.py", "cosim/ssp/ssd.py"} <= names
     assert "License-Expression: MIT" in metadata

@@ -3,7 +3,7 @@
 named as in its model description, with the units it declares ("1" where it declares none).
 
 Real variables go through preallocated direct calls (cosim.fmi.fmu.StepIO); integer and
-boolean variables through fmpy's typed calls.
+boolean variables through fmpy's typed calls, booleans read as 0 or 1.
 """
 
 from __future__ import annotations
@@ -21,10 +21,14 @@ class BoundError(RuntimeError):
     """An output left the bound given for it: the run stops there, with this message."""
 
 
+def declared_unit(variable) -> str | None:
+    """The variable's unit, or its declared type's; None when neither says."""
+    return variable.unit or (variable.declaredType.unit if variable.declaredType is not None else None)
+
+
 def unit_of(variable) -> str:
-    """The variable's unit, or its declared type's, or "1" (dimensionless) when neither says."""
-    unit = variable.unit or (variable.declaredType.unit if variable.declaredType is not None else None)
-    return unit or "1"
+    """The variable's unit, or "1" (dimensionless) when it declares none."""
+    return declared_unit(variable) or "1"
 
 
 def signals(fmu: Fmu, causalities: tuple[str, ...]) -> dict[str, str]:
@@ -70,7 +74,7 @@ class FmuBlock:
     def read(self, t: float) -> dict[str, Any]:
         values = dict(zip(self._real_out, self._io.read()))
         for signal in self._other_out:
-            values[signal] = self.fmu.get(signal)
+            values[signal] = int(self.fmu.get(signal))  # a Boolean as 0 or 1: a number in the log
         for signal, bound in self.bounds:
             if not abs(values[signal]) <= bound:  # NaN fails too
                 unit = self.outputs[signal]

@@ -24,6 +24,7 @@ from fmpy.fmi3 import FMU3Slave
 from cosim.errors import FmuError
 
 _STATUS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
+ERROR_CATEGORIES = ("logStatusDiscard", "logStatusError", "logStatusFatal")  # the standard names
 
 
 class Fmu:
@@ -51,6 +52,9 @@ class Fmu:
             else:
                 self.raw = FMU3Slave(**kwargs)
                 self._call(self.raw.instantiate, logMessage=self._log_fmi3)
+            errors = [c.name for c in self.model_description.logCategories if c.name in ERROR_CATEGORIES]
+            if errors:  # so that a failed call comes with the FMU's reason (some log nothing otherwise)
+                self._call(self.raw.setDebugLogging, True, errors)
         except BaseException:
             shutil.rmtree(self._unzipdir, ignore_errors=True)
             raise

@@ -71,15 +71,16 @@ class McapLogger:
 
     def __init__(self, path: str | Path, metadata: Mapping[str, Mapping[str, str]] = (),
                  attachments: list[tuple[str, str, bytes]] = (), flush_every_s: float = 1.0,
-                 context: Context | None = None, extras=()):
+                 context: Context | None = None, extras=(), schema_prefix: str = "dubins"):
         """extras: producers of more topics (the Foxglove scene), each with `topics`
         ({topic: (schema name, schema description)}) and `messages(k, t, signals)`, which
-        returns [(topic, message)]."""
+        returns [(topic, message)]. A block's channel has the schema `<schema_prefix>.<block>`."""
         self.path = Path(path)
         self.metadata = dict(metadata)
         self.attachments = list(attachments)
         self.extras = list(extras)
         self.flush_every_s = flush_every_s
+        self.schema_prefix = schema_prefix
         self.context = context or Context()
         self.channels: dict[str, Channel] = {}
         self._log = {}
@@ -124,7 +125,7 @@ class McapLogger:
 
     def _register(self, signals) -> None:
         for block in self.execution.blocks:
-            schema = Schema(name=f"dubins.{block.name}", encoding="jsonschema",
+            schema = Schema(name=f"{self.schema_prefix}.{block.name}", encoding="jsonschema",
                             data=json.dumps(channel_schema(block, signals[block.name])).encode())
             channel = Channel(f"/{block.name}", schema=schema, message_encoding="json", context=self.context)
             self.channels[block.name] = channel

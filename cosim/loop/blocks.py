@@ -87,3 +87,28 @@ def system(scenario: Scenario, plant, observers=(), timing: bool = True) -> Exec
                      observers=list(observers), timing=timing, schedule=scenario.simulation.schedule)
 
 
+
+
+class ControllerChain:
+    """The scenario's sensor, planner and tracker stepped as the master steps them at one
+    communication point, for a host that gives only the plant's measured position (a
+    controller FMU): each block reads its inputs from the plant's outputs or from the blocks
+    before it, at the same step, along the same connections as in system()."""
+
+    def __init__(self, scenario: Scenario):
+        self.blocks = controller_blocks(scenario)
+        self.records = {"plant": {}, **{block.name: {} for block in self.blocks}}
+        lines = [Connection.parse(c) for c in connections(self.blocks[-1])]
+        self.plans = [(block, self.records[block.name],
+                       [(c.target_signal, self.records[c.source_block], c.source_signal)
+                        for c in lines if c.target_block == block.name])
+                      for block in self.blocks]
+
+    def step(self, k: int, t: float, plant_outputs: dict) -> dict[str, dict]:
+        """Every block's record (inputs and outputs) at step k, from the plant's outputs at t_k."""
+        self.records["plant"].update(plant_outputs)
+        for block, record, plan in self.plans:
+            for signal, source, key in plan:
+                record[signal] = source[key]
+            record.update(block.step(k, t, record))
+        return self.records

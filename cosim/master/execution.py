@@ -22,12 +22,15 @@ Step k of the algorithm (t_k = k h, from the integer k):
 
 Two schedules, by name. ``gauss-seidel`` (the default, the paper's discrete-time control): a
 simulator steps from t_k with what the sampled blocks computed from the outputs at t_k,
-u_k = f(y_k) held over [t_k, t_k+1). ``jacobi`` (libcosim's fixed-step algorithm, where every
-block steps at once from the values exchanged at the communication point): an input that a
-sampled block feeds to a simulator is the value that block computed at the previous step,
-f(y_k-1) over [t_k, t_k+1) (at k = 0 the simulator's default for that input). Inputs that a
-simulator feeds are the same in both: a simulator's outputs at t_k are those of its state at
-t_k. Observers see the inputs the simulators actually step with.
+u_k = f(y_k) held over [t_k, t_k+1); and the simulators step one after the other in the order
+of the block list, so that an input fed by a simulator earlier in that order takes that
+simulator's outputs after its step, at t_k+1 (steps 3 and 5 then run together, simulator by
+simulator, before step 4; at the last step, which is not stepped, such an input shows its
+source's outputs at t_k). ``jacobi`` (libcosim's fixed-step algorithm, where every block steps
+at once from the values exchanged at the communication point): an input that a sampled block
+feeds to a simulator is the value that block computed at the previous step, f(y_k-1) over
+[t_k, t_k+1) (at k = 0 the simulator's default for that input), and an input that a simulator
+feeds is its source's output at t_k. Observers see the inputs the simulators actually step with.
 
 A block that raises, returns other signals than it declares, or feeds a simulator a value that
 is not a finite number stops the run with an ExecutionError naming the block, the signal and
@@ -138,6 +141,7 @@ class Execution:
         self.sampled = self._dependency_order([b for b in self.blocks if isinstance(b, SampledBlock)])
         self.simulators = [b for b in self.blocks if isinstance(b, SimulatorBlock)]
         self.delayed = self._delayed_inputs() if self.schedule == "jacobi" else None
+        self.fresh = self._fresh_inputs() if self.schedule == "gauss-seidel" else {}
         if not (math.isfinite(self.step_size) and self.step_size > 0):
             raise ConfigurationError(f"step size {self.step_size} s must be > 0")
         self.n_steps = round(self.stop_time / self.step_size)
@@ -207,6 +211,19 @@ class Execution:
                                          "schedule it holds that until its source has computed a value")
         return delayed
 
+    def _fresh_inputs(self) -> dict[str, list[tuple[str, str, str]]]:
+        """Under gauss-seidel, per simulator, its inputs fed by a simulator earlier in the
+        order: (input, source block, source output), read after the source's step. Empty
+        when no simulator feeds a later one (every scenario of the paper)."""
+        order = {b.name: i for i, b in enumerate(self.simulators)}
+        fresh = {}
+        for block in self.simulators:
+            pairs = [(signal, *self.sources[(block.name, signal)]) for signal in block.inputs
+                     if order.get(self.sources.get((block.name, signal), ("",))[0], len(order)) < order[block.name]]
+            if pairs:
+                fresh[block.name] = pairs
+        return fresh
+
     def _fail(self, block, signal, t, problem) -> ExecutionError:
         where = f"block {block}" + (f", signal {signal}" if signal else "")
         return ExecutionError(f"{where}, t = {t:.2f} s: {problem}", block, signal, t)
@@ -245,7 +262,7 @@ class Execution:
                    for b in self.sampled]
         clock = time.perf_counter_ns
         simulators = [(b, self.signals[b.name], self._input_plan(b), b.outputs.keys()) for b in self.simulators]
-        delayed = self.delayed
+        delayed, fresh = self.delayed, self.fresh
         held = {b.name: {s: b.defaults[s] for s in delayed[b.name]} for b in self.simulators} if delayed else None
         finite = self._finite
         started = []
@@ -277,6 +294,23 @@ class Execution:
                     if getattr(outputs, "keys", None) is None or outputs.keys() != declared:
                         raise self._wrong_outputs(current, outputs, t)
                     record.update(outputs)
+                if fresh:  # gauss-seidel, simulators feeding later ones: each steps in turn
+                    stepped = {}  # simulator -> its outputs at t + h
+                    for current, record, plan, _ in simulators:
+                        inputs = {signal: source[key] for signal, source, key in plan}
+                        for signal, source, key in fresh.get(current.name, ()):
+                            if source in stepped:
+                                inputs[signal] = stepped[source][key]
+                        if not finite(inputs.values()):
+                            raise self._bad_command(current, inputs, t)
+                        record.update(inputs)
+                        if k < self.n_steps:
+                            current.advance(t, h, inputs)
+                            stepped[current.name] = current.read(t + h)
+                    current = None
+                    for observer in started:
+                        observer.observe(k, t, self.signals)
+                    continue
                 commands = []
                 for block, record, plan, _ in simulators:
                     inputs = {signal: source[key] for signal, source, key in plan}

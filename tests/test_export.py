@@ -1,0 +1,175 @@
+"""`cosim export`: the controller FMUs (FMI 2.0 with pythonfmu, FMI 3.0 with pythonfmu3) and
+the closed loop as an SSP 1.0 archive."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import sysconfig
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import read_model_description, simulate_fmu
+from fmpy.validation import validate_fmu
+from lxml import etree
+
+from cosim.errors import FmuError
+from cosim.export.closed_loop import LINKS
+from cosim.export.controller_fmu import instantiation_token
+from cosim.fmi.fmu import Fmu
+from cosim.log.logfile import read_log
+from cosim.loop.blocks import plant_parameters
+from cosim.loop.scenario import load
+from cosim.ssp.ssd import OSP, SSD, SSV, read_ssp
+from cosim.ssp.run import run_ssp
+from conftest import ROOT, SCENARIOS
+
+SIGNALS = {"u1", "u2", "x_ref", "y_ref", "vx_ref", "vy_ref", "u1_ref", "u2_ref", "tau", "mode", "obstacle", "Fhat_x",
+           "Fhat_y", "n_detected"}
+SCHEMA = Path(sys.modules["fmpy"].__file__).parent / "ssp" / "schema" / "SystemStructureDescription.xsd"
+
+
+def cosim(*args):
+    return subprocess.run([sys.executable, "-m", "cosim.cli", *map(str, args)], capture_output=True, text=True,
+                          env=os.environ.copy())
+
+
+def test_the_command_writes_both_controller_fmus_and_the_ssp(tmp_path, fmus):
+    result = cosim("export", "heol_nominal", "--out", tmp_path)
+    assert result.returncode == 0, result.stderr
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == ["heol_nominal.ssp", "heol_nominal_controller_fmi2.fmu", "heol_nominal_controller_fmi3.fmu"]
+    for line, name in zip(result.stdout.splitlines(), ["fmi2.fmu", "fmi3.fmu", ".ssp"]):
+        assert line.endswith(name)
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_the_controller_fmu_passes_fmpy_validation_and_declares_its_interface(exported, version):
+    path = exported("mfpc_perturbed") / f"mfpc_perturbed_controller_fmi{version}.fmu"
+    assert validate_fmu(str(path)) == []
+    md = read_model_description(str(path))
+    by_causality = {}
+    for v in md.modelVariables:
+        by_causality.setdefault(v.causality, {})[v.name] = v
+    assert list(by_causality["input"]) == ["x_meas", "y_meas"]
+    assert set(by_causality["output"]) == SIGNALS
+    assert by_causality["output"]["mode"].type in ("Integer", "Int32")
+    reals = [v for v in md.modelVariables if v.type in ("Real", "Float64")]
+    assert all(v.unit for v in reals), [v.name for v in reals if not v.unit]
+    assert by_causality["output"]["u1"].unit == "m/s" and by_causality["output"]["u2"].unit == "rad"
+    parameters = by_causality["parameter"]
+    assert parameters["controller.alpha_x"].start in ("1", "1.0")
+    assert parameters["controller.u2_limit_rad"].unit == "rad"
+    assert parameters["avoidance.margin_m"].unit == "m"
+    assert md.defaultExperiment.stepSize in ("0.01", 0.01) or float(md.defaultExperiment.stepSize) == 0.01
+    assert all(not u.dependencies for u in md.outputs)  # no direct feedthrough: no algebraic loop in a host
+
+
+def test_the_instantiation_token_follows_the_scenario_and_sources(tmp_path):
+    text = (SCENARIOS / "heol_nominal.toml").read_text()
+    assert instantiation_token(text, 2) == instantiation_token(text, 2)
+    assert instantiation_token(text + "\n# edited\n", 2) != instantiation_token(text, 2)
+    assert instantiation_token(text, 3) != instantiation_token(text, 2)
+
+
+def test_the_ssd_validates_and_carries_the_plant_parameters_and_the_step(exported):
+    path = exported("heol_perturbed") / "heol_perturbed.ssp"
+    with zipfile.ZipFile(path) as archive:
+        ssd = etree.fromstring(archive.read("SystemStructure.ssd"))
+        members = set(archive.namelist())
+    schema = etree.XMLSchema(file=str(SCHEMA))
+    assert schema.validate(ssd), schema.error_log
+    structure, _ = read_ssp(path)
+    assert [c.name for c in structure.components] == ["controller", "plant"]
+    assert {c.source for c in structure.components} <= members
+    scenario, _ = load(SCENARIOS / "heol_perturbed.toml")
+    plant = {c.name: c for c in structure.components}["plant"]
+    values = {p.name: float(p.value) for p in plant.parameters}
+    assert values == {k: float(v) for k, v in plant_parameters(scenario).items()}
+    assert values["p_amplitude"] == 0.5 and values["noise_std"] > 0
+    links = {(c.start_element, c.start_connector, c.end_element, c.end_connector) for c in structure.connections}
+    assert links == set(LINKS)
+    algorithm = ssd.find(f"{{{SSD}}}DefaultExperiment//{{{OSP}}}FixedStepAlgorithm")
+    assert float(algorithm.get("baseStepSize")) == 0.01
+    assert structure.step_s == 0.01 and structure.stop_time_s == scenario.simulation.stop_time_s
+    assert ssd.find(f".//{{{SSV}}}ParameterSet") is not None
+
+
+def test_fmi3_controller_and_fmi3_plant_stepped_by_fmpy_give_the_masters_values(exported, scenario_logs):
+    """The FMI 3.0 pair, in our master through fmpy, against the scenario run by the master with
+    its Python blocks (schedule jacobi: the FMU's outputs after doStep at t_k reach the plant at t_k+1)."""
+    folder = exported("heol_nominal", 3)
+    log_path = folder / "ssp-fmi3.mcap"
+    run_ssp(folder / "heol_nominal.ssp", log_path, schedule="jacobi")
+    ssp, reference = read_log(log_path), read_log(scenario_logs("heol_nominal", "jacobi", 3))
+    assert ssp.metadata["fmu.controller"]["fmi_version"] == "3.0"
+    for name in ("x", "y", "u1", "u2"):
+        assert np.max(np.abs(ssp["/plant"][name] - reference["/plant"][name])) <= 1e-12
+    for topic, name in (("/controller", "u1"), ("/controller", "u2"), ("/controller", "Fhat_x"),
+                        ("/planner", "x_ref"), ("/planner", "tau")):  # the FMU's outputs at t_k+1 are step k's
+        assert np.max(np.abs(ssp["/controller"][name][1:] - reference[topic][name][:-1])) <= 1e-12
+
+
+def test_the_fmu_runs_its_own_copy_of_the_blocks_without_the_project_installed(exported, tmp_path):
+    """In an interpreter that cannot import the project (no site: the editable install is not
+    seen), the FMU imports the controllers it carries and gives the same outputs."""
+    fmu = exported("mfpc_perturbed") / "mfpc_perturbed_controller_fmi2.fmu"
+    script = tmp_path / "host.py"
+    script.write_text(
+        "import json, sys\n"
+        f"sys.path.append({sysconfig.get_paths()['purelib']!r})\n"
+        "import numpy as np\n"
+        "from fmpy import simulate_fmu\n"
+        "signals = np.array([(t, 0.1 * t, -0.2) for t in np.arange(0, 2.01, 0.01)],"
+        " dtype=[('time', float), ('x_meas', float), ('y_meas', float)])\n"
+        "r = simulate_fmu(sys.argv[1], stop_time=2.0, step_size=0.01, output_interval=0.01, input=signals,"
+        " output=['u1', 'u2', 'mode'])\n"
+        "print(json.dumps({'u1': r['u1'].tolist(), 'u2': r['u2'].tolist(),"
+        " 'cosim': sys.modules['cosim'].__file__, 'controllers': sys.modules['controllers.mfpc'].__file__}))\n")
+    result = subprocess.run([sys.executable, "-S", str(script), str(fmu)], capture_output=True, text=True,
+                            env={"PATH": os.environ["PATH"]}, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    got = json.loads(result.stdout.strip().splitlines()[-1])
+    assert str(ROOT) not in got["cosim"] and "resources" in got["controllers"]
+    signals = np.array([(t, 0.1 * t, -0.2) for t in np.arange(0, 2.01, 0.01)],
+                       dtype=[("time", float), ("x_meas", float), ("y_meas", float)])
+    here = simulate_fmu(str(fmu), stop_time=2.0, step_size=0.01, output_interval=0.01, input=signals,
+                        output=["u1", "u2"])
+    assert np.array_equal(here["u1"], got["u1"]) and np.array_equal(here["u2"], got["u2"])
+    assert np.ptp(here["u2"]) > 0.1
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_the_settings_are_parameters_and_bad_values_are_refused_by_name(exported, version):
+    path = exported("heol_nominal") / f"heol_nominal_controller_fmi{version}.fmu"
+
+    def u1_after_one_second(parameters):
+        with Fmu(path, instance_name="controller") as fmu:
+            fmu.initialize(0.0, parameters)
+            for k in range(100):
+                fmu.set("x_meas", -0.5)
+                fmu.set("y_meas", 0.3)
+                fmu.do_step(k * 0.01, 0.01)
+            return fmu.get("u1")
+
+    assert u1_after_one_second({"controller.gain_x_per_s": 4.0}) != u1_after_one_second({})
+    with Fmu(path, instance_name="controller") as fmu:
+        fmu.initialize(0.0, {"controller.window_s": -1.0})
+        with pytest.raises(FmuError, match=r"controller\.window_s = -1\.0: must be > 0"):
+            fmu.do_step(0.0, 0.01)
+    with Fmu(path, instance_name="controller") as fmu:
+        fmu.initialize(0.0, {})
+        with pytest.raises(FmuError, match="sampled every 0.01 s"):
+            fmu.do_step(0.0, 0.02)
+
+
+def test_the_nmpc_baseline_is_not_exported_and_says_why(tmp_path):
+    scenario = tmp_path / "nmpc.toml"
+    scenario.write_text('[reference]\nkind = "R1"\n\n[controller]\nkind = "nmpc"\n')
+    result = cosim("export", scenario, "--out", tmp_path / "out")
+    assert result.returncode == 2
+    assert result.stderr.startswith("cosim: nmpc: the NMPC baseline is not exported") and "Traceback" not in result.stderr
