@@ -143,6 +143,36 @@ def test_the_fmu_runs_its_own_copy_of_the_blocks_without_the_project_installed(e
     assert np.ptp(here["u2"]) > 0.1
 
 
+def test_a_c_host_with_libpython_preloaded_runs_the_fmu(exported, tmp_path):
+    """An FMI host with no Python of its own (a C program, as most tools are): the binary finds
+    the Python interpreter in the process, so the host runs with libpython preloaded and the
+    interpreter's packages (numpy) on PYTHONPATH, as the README says."""
+    libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("INSTSONAME")
+    assert libpython.is_file(), f"this Python has no shared libpython ({libpython}): a C host cannot embed it"
+    fmu = exported("heol_nominal") / "heol_nominal_controller_fmi2.fmu"
+    folder = tmp_path / "fmu"
+    with zipfile.ZipFile(fmu) as archive:
+        archive.extractall(folder)
+    host = tmp_path / "host_controller"
+    subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-o", str(host),
+                    str(Path(__file__).parent / "c" / "host_controller.c"), "-ldl"],
+                   check=True)
+    md = read_model_description(str(fmu))
+    vr = {v.name: str(v.valueReference) for v in md.modelVariables}
+    env = {"PATH": os.environ["PATH"], "LD_PRELOAD": str(libpython), "PYTHONPATH": sysconfig.get_paths()["purelib"]}
+    result = subprocess.run([str(host), str(folder / "binaries" / "linux64" / "DubinsController.so"),
+                             (folder / "resources").as_uri(), md.guid, vr["x_meas"], vr["y_meas"], vr["u1"], vr["u2"]],
+                            capture_output=True, text=True, env=env)
+    assert result.returncode == 0, result.stderr
+    got = np.array([[float(v) for v in line.split()] for line in result.stdout.splitlines()])
+    signals = np.array([(t, 0.1 * t, -0.2) for t in np.arange(0, 2.01, 0.01)],
+                       dtype=[("time", float), ("x_meas", float), ("y_meas", float)])
+    here = simulate_fmu(str(fmu), stop_time=2.0, step_size=0.01, output_interval=0.01, input=signals,
+                        output=["u1", "u2"])
+    assert got.shape == (200, 2)
+    assert np.array_equal(got[:, 0], here["u1"][1:]) and np.array_equal(got[:, 1], here["u2"][1:])
+
+
 @pytest.mark.parametrize("version", [2, 3])
 def test_the_settings_are_parameters_and_bad_values_are_refused_by_name(exported, version):
     path = exported("heol_nominal") / f"heol_nominal_controller_fmi{version}.fmu"

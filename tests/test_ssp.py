@@ -195,3 +195,36 @@ def test_scenario_options_are_refused_with_an_ssp(exported, tmp_path):
                                                                 "SSP system (heol_nominal.ssp)")
     missing = cosim("run", "nowhere.ssp", "--out", tmp_path / "y.mcap")
     assert missing.returncode == 2 and missing.stderr.strip() == "cosim: nowhere.ssp: no such file"
+
+
+def test_damaged_archives_give_one_line_never_a_traceback(exported, tmp_path, capsys):
+    """Archives cut short, with flipped bytes, or with lines of their SSD deleted: each run ends
+    with exit code 0, 1 or 2 and, unless 0, one line on stderr. In this process, under a fixed seed."""
+    from cosim.cli import main
+
+    source = exported("heol_nominal") / "heol_nominal.ssp"
+    data = source.read_bytes()
+    with zipfile.ZipFile(source) as archive:
+        ssd = archive.read("SystemStructure.ssd").decode().splitlines()
+    rng = np.random.default_rng(12)
+    codes = []
+    for i in range(36):
+        bad = tmp_path / f"bad{i}.ssp"
+        if i % 3 == 0:
+            bad.write_bytes(data[:int(rng.integers(0, len(data)))])
+        elif i % 3 == 1:
+            damaged = bytearray(data)
+            for at in rng.integers(0, len(data), size=8):
+                damaged[at] ^= 0xFF
+            bad.write_bytes(bytes(damaged))
+        else:
+            lines = list(ssd)
+            del lines[int(rng.integers(1, len(lines)))]
+            edited(source, bad, ssd=lambda _: "\n".join(lines))
+        code = main(["run", str(bad), "--out", str(tmp_path / f"bad{i}.mcap"), "--schedule", "jacobi"])
+        err = capsys.readouterr().err
+        codes.append(code)
+        assert code in (0, 1, 2)
+        if code:
+            assert len(err.strip().splitlines()) == 1 and err.startswith("cosim: "), err
+    assert codes.count(2) >= 20  # most damage is caught before the run

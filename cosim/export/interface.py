@@ -59,9 +59,11 @@ def settings(scenario: Scenario) -> list[Variable]:
             value = getattr(part, f.name)
             if isinstance(value, bool):
                 found.append(Variable(f"{table}.{f.name}", "Boolean", "parameter", "", f"[{table}] {f.name}", value))
-            elif isinstance(value, (int, float)):
+            elif isinstance(value, int):
+                found.append(Variable(f"{table}.{f.name}", "Integer", "parameter", "1", f"[{table}] {f.name}", value))
+            elif isinstance(value, float):
                 found.append(Variable(f"{table}.{f.name}", "Real", "parameter", setting_unit(f.name),
-                                      f"[{table}] {f.name}", float(value)))
+                                      f"[{table}] {f.name}", value))
     return found
 
 

@@ -16,6 +16,7 @@ Bad input raises SspError with one line naming the archive, the element and the 
 from __future__ import annotations
 
 import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from xml.etree import ElementTree as ET
@@ -29,6 +30,9 @@ OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 OSP_TYPE = "com.opensimulationplatform"
 SSD_NAME = "SystemStructure.ssd"
 FMU_TYPE = "application/x-fmu-sharedlibrary"
+# the name of every component's parameter set: libcosim applies each component's first set,
+# ecos the sets of the name given to init(parameter_set=...)
+PARAMETER_SET = "initial_values"
 for _prefix, _uri in (("ssd", SSD), ("ssc", SSC), ("ssv", SSV), ("osp", OSP)):
     ET.register_namespace(_prefix, _uri)
 
@@ -109,7 +113,7 @@ def to_xml(system: SystemStructure) -> bytes:
         if component.parameters:
             bindings = ET.SubElement(element, _q(SSD, "ParameterBindings"))
             values = ET.SubElement(ET.SubElement(bindings, _q(SSD, "ParameterBinding")), _q(SSD, "ParameterValues"))
-            parameter_set = ET.SubElement(values, _q(SSV, "ParameterSet"), version="1.0", name=component.name)
+            parameter_set = ET.SubElement(values, _q(SSV, "ParameterSet"), version="1.0", name=PARAMETER_SET)
             parameters = ET.SubElement(parameter_set, _q(SSV, "Parameters"))
             for p in component.parameters:
                 attributes = {"value": p.value, **({"unit": p.unit} if p.unit and p.type == "Real" else {})}
@@ -164,8 +168,8 @@ def read_ssp(path: Path) -> tuple[SystemStructure, bytes]:
         raise SspError(f"{path}: no such file") from None
     except KeyError:
         raise SspError(f"{name}: no {SSD_NAME} in the archive") from None
-    except (zipfile.BadZipFile, OSError) as error:
-        raise SspError(f"{name}: not an SSP archive (a zip file): {error}") from None
+    except (zipfile.BadZipFile, zlib.error, OSError) as error:
+        raise SspError(f"{name}: not a readable SSP archive (a zip file): {error}") from None
     _check_parameter_files(path, text, name)
     try:
         ssd = read_ssd(str(path), validate=True)
@@ -202,7 +206,7 @@ def _check_parameter_files(path: Path, text: bytes, name: str) -> None:
                 ET.fromstring(archive.read(source))
             except KeyError:
                 raise SspError(f"{name}: parameter file {source}: not in the archive") from None
-            except ET.ParseError as error:
+            except (ET.ParseError, zipfile.BadZipFile, zlib.error) as error:
                 raise SspError(f"{name}: parameter file {source}: cannot be read: {error}") from None
 
 

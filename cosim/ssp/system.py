@@ -10,6 +10,7 @@ import hashlib
 import shutil
 import tempfile
 import zipfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -123,7 +124,11 @@ def _extract(path: Path, structure: SystemStructure, folder: Path) -> dict[str, 
                 continue
             if source not in names:
                 raise SspError(f"{path.name}: component {component.name}: its FMU {source} is not in the archive")
-            data = archive.read(source)
+            try:
+                data = archive.read(source)
+            except (zipfile.BadZipFile, zlib.error, OSError) as error:
+                raise SspError(f"{path.name}: component {component.name}: {source} cannot be read from the "
+                               f"archive: {error}") from None
             file = folder / f"{len(extracted)}-{Path(source).name}"
             file.write_bytes(data)
             extracted[source] = (file, hashlib.sha256(data).hexdigest())

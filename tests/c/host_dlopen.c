@@ -16,48 +16,15 @@
 #include <stdio.h>
 #include <stdlib.h>
 
-typedef void *Instance;
-typedef int (*GetSet)(Instance, const uint32_t[], size_t, double[]);
-typedef int (*GetSet3)(Instance, const uint32_t[], size_t, double[], size_t);
+#include "host_common.h"
 
-static void logger2(void *env, const char *name, int status, const char *category,
-                    const char *message, ...) {
-    (void)env;
-    (void)name;
-    (void)category;
-    fprintf(stderr, "[%d] %s\n", status, message);
-}
+typedef int (*GetSet3)(Instance, const uint32_t[], size_t, double[], size_t);
 
 static void logger3(void *env, int status, const char *category, const char *message) {
     (void)env;
     (void)category;
     fprintf(stderr, "[%d] %s\n", status, message);
 }
-
-typedef struct {
-    void (*logger)(void *, const char *, int, const char *, const char *, ...);
-    void *(*allocate)(size_t, size_t);
-    void (*free)(void *);
-    void *step_finished;
-    void *environment;
-} Callbacks2;
-
-static void *symbol(void *library, const char *name) {
-    void *found = dlsym(library, name);
-    if (found == NULL) {
-        fprintf(stderr, "missing symbol %s\n", name);
-        exit(3);
-    }
-    return found;
-}
-
-#define CALL(expression)                                                                           \
-    do {                                                                                           \
-        if ((expression) != 0) {                                                                   \
-            fprintf(stderr, "failed: %s\n", #expression);                                          \
-            return 4;                                                                              \
-        }                                                                                          \
-    } while (0)
 
 static int run_fmi2(void *lib, const char *token) {
     static const Callbacks2 callbacks = {logger2, calloc, free, NULL, NULL};
