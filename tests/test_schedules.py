@@ -68,3 +68,55 @@ def test_under_jacobi_a_simulator_input_fed_by_a_discrete_block_needs_a_default(
     Execution([_Sim(), _Gain()], connections, stop_time=0.1)  # fine under gauss-seidel
     with pytest.raises(ConfigurationError, match="input sim.u needs a default"):
         Execution([_Sim(), _Gain()], connections, stop_time=0.1, schedule="jacobi")
+
+
+class _Counter:
+    """A simulator whose output n counts its steps."""
+
+    def __init__(self, name):
+        self.name, self.inputs, self.outputs, self.n = name, {}, {"n": "1"}, 0
+
+    def read(self, t):
+        return {"n": float(self.n)}
+
+    def advance(self, t, h, inputs):
+        self.n += 1
+
+
+class _Follower:
+    """A simulator that outputs the input it last stepped with."""
+
+    name, inputs, outputs, defaults = "follower", {"u": "1"}, {"last": "1"}, {"u": 0.0}
+
+    def __init__(self):
+        self.last = -1.0
+
+    def read(self, t):
+        return {"last": self.last}
+
+    def advance(self, t, h, inputs):
+        self.last = inputs["u"]
+
+
+class _Inputs:
+    def start(self, execution):
+        self.seen = []
+
+    def observe(self, k, t, signals):
+        self.seen.append(signals["follower"]["u"])
+
+    def stop(self, error):
+        pass
+
+
+@pytest.mark.parametrize("schedule, expected", [("gauss-seidel", [1.0, 2.0, 3.0, 4.0, 4.0]),
+                                                ("jacobi", [0.0, 1.0, 2.0, 3.0, 4.0])])
+def test_between_simulators_gauss_seidel_passes_the_outputs_after_the_step(schedule, expected):
+    """A simulator fed by one earlier in the block list: under gauss-seidel it steps with that
+    one's outputs at t_k+1 (at the last, unstepped, step: at t_k); under jacobi with those at t_k."""
+    observer = _Inputs()
+    counter, follower = _Counter("counter"), _Follower()
+    Execution([counter, follower], [Connection.parse("counter.n -> follower.u")], step_size=0.1, stop_time=0.4,
+              observers=[observer], schedule=schedule).run()
+    assert observer.seen == expected
+    assert follower.last == expected[-2]  # the input of its last step
