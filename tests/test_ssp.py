@@ -79,6 +79,7 @@ def test_compare_works_on_ssp_logs(exported, tmp_path):
     ssp = exported("heol_nominal") / "heol_nominal.ssp"
     for name, schedule in (("a", "jacobi"), ("b", "jacobi"), ("c", "gauss-seidel")):
         assert cosim("run", ssp, "--out", tmp_path / f"{name}.mcap", "--schedule", schedule).returncode == 0
+    assert (tmp_path / "a.mcap").read_bytes() == (tmp_path / "b.mcap").read_bytes()  # deterministic, bit for bit
     same = cosim("compare", tmp_path / "b.mcap", tmp_path / "a.mcap", "--rtol", 0, "--atol", 0)
     assert same.returncode == 0, same.stdout
     different = cosim("compare", tmp_path / "c.mcap", tmp_path / "a.mcap")
