@@ -23,6 +23,7 @@ from cosim.loop.blocks import ControllerChain, controller_blocks
 from cosim.loop.scenario import Scenario, from_dict, parse, to_dict
 
 MODES = ("tracking", "bypass_left", "bypass_right", "rejoin")  # the planner's mode, as an integer
+MODE_TEXT = "Planner mode: " + ", ".join(f"{i} {mode}" for i, mode in enumerate(MODES))
 INPUTS = {"x_meas": ("m", "Measured x position of the car"), "y_meas": ("m", "Measured y position of the car")}
 NOT_EXPORTED = ("detected", "path")  # JSON strings between blocks, for the log only
 SETTINGS = ("controller", "avoidance", "synchronisation")  # the scenario tables a host may set
@@ -75,13 +76,9 @@ def interface(scenario: Scenario) -> list[Variable]:
         for signal, unit in block.outputs.items():
             if signal in NOT_EXPORTED:
                 continue
-            if signal == "mode":
-                text = "Planner mode: " + ", ".join(f"{i} {mode}" for i, mode in enumerate(MODES))
-                variables.append(Variable(signal, "Integer", "output", "1", text, 0))
-            elif signal in INTEGERS:
-                variables.append(Variable(signal, "Integer", "output", unit or "1", f"{block.name} output", 0))
-            else:
-                variables.append(Variable(signal, "Real", "output", unit or "1", f"{block.name} output", 0.0))
+            kind = "Integer" if signal in INTEGERS else "Real"
+            text = MODE_TEXT if signal == "mode" else f"{block.name} output"
+            variables.append(Variable(signal, kind, "output", unit or "1", text, 0 if kind == "Integer" else 0.0))
     return variables + settings(scenario)
 
 
