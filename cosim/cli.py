@@ -219,7 +219,8 @@ def _run_ssp(args) -> int:
 
     path = Path(args.scenario)
     given = [option for option, used in (("--all", args.all), ("--fmi", args.fmi is not None),
-                                         ("--fmu", args.fmu is not None), ("--live", args.live), ("--plots", args.plots))
+                                         ("--fmu", args.fmu is not None), ("--live", args.live), ("--plots", args.plots),
+                                         ("--plots-dir", args.plots_dir is not None))
              if used]
     if given:
         raise UsageError(f"{given[0]} goes with a scenario, not with an SSP system ({path.name})")
@@ -416,9 +417,9 @@ def command_replay(args) -> int:
     out = args.out or RUNS / f"{args.log.stem}.replay.mcap"
     refuse_overwriting("--out", out, args.log, args.scenario, args.fmu)
     if args.controllers_only:
-        replay_controllers(args.log, out, scenario)
+        replay_controllers(golden, out, scenario, origin=str(args.log))
     else:
-        replay_full(args.log, out, scenario, fmu=args.fmu)
+        replay_full(golden, out, scenario, fmu=args.fmu, origin=str(args.log))
     return _report(out, args.log, golden, args)
 
 

@@ -61,7 +61,7 @@ def test_the_kept_logs_are_the_failed_and_worst_runs_and_replay_to_the_same_metr
     assert sorted(p.name for p in (out / "logs").iterdir()) == [f"run-{i:05d}.mcap" for i in expected]
     for index in expected:
         kept = out / "logs" / f"run-{index:05d}.mcap"
-        replayed = replay_full(kept, out / f"replayed-{index}.mcap")
+        replayed = replay_full(read_log(kept), out / f"replayed-{index}.mcap")
         row = next(r for r in rows if int(r["run"]) == index)
         for path in (kept, replayed):
             for key, value in compute(read_log(path)).as_dict().items():

@@ -14,6 +14,7 @@ import pytest
 
 from conftest import GOLDEN, SCENARIOS
 from cosim.analysis.replay import replay_controllers, replay_full
+from cosim.log.logfile import read_log
 from cosim.loop.scenario import load
 from cosim.loop.run import run
 from cosim.analysis.testing import assert_log_matches
@@ -43,13 +44,13 @@ def test_matches_its_golden_log(regenerated, name):
 @pytest.mark.parametrize("name", PAPER)
 def test_replay_of_the_golden_log(tmp_path, fmus, name):
     golden = GOLDEN / f"{name}.mcap"
-    assert_log_matches(replay_full(golden, tmp_path / "replay.mcap", fmu=fmus[2]), golden)
+    assert_log_matches(replay_full(read_log(golden), tmp_path / "replay.mcap", fmu=fmus[2]), golden)
 
 
 @pytest.mark.parametrize("name", PAPER)
 def test_controllers_only_replay_of_the_golden_log(tmp_path, name):
     golden = GOLDEN / f"{name}.mcap"
-    assert_log_matches(replay_controllers(golden, tmp_path / "replay.mcap"), golden)
+    assert_log_matches(replay_controllers(read_log(golden), tmp_path / "replay.mcap"), golden)
 
 
 @pytest.mark.parametrize("name", ["heol_nominal", "mfpc_perturbed"])
@@ -58,7 +59,7 @@ def test_controllers_only_replay_fails_when_a_gain_changes(tmp_path, name):
 
     scenario, _ = load(SCENARIOS / f"{name}.toml")
     changed = dataclasses.replace(scenario.controller, window_s=scenario.controller.window_s * 1.2)
-    out = replay_controllers(GOLDEN / f"{name}.mcap", tmp_path / "replay.mcap",
+    out = replay_controllers(read_log(GOLDEN / f"{name}.mcap"), tmp_path / "replay.mcap",
                              dataclasses.replace(scenario, controller=changed))
     with pytest.raises(AssertionError, match=r"first divergence: t = \d+\.\d\d s, /(controller|plant)\."):
         assert_log_matches(out, GOLDEN / f"{name}.mcap")

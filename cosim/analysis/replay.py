@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from cosim.log.logfile import Log, read_log
+from cosim.log.recorder import Log
 from cosim.log.mcap_log import McapLogger
 from cosim.loop.blocks import PLANT_INPUTS, PLANT_OUTPUTS, system
 from cosim.loop.scenario import Scenario, from_record, to_record
@@ -33,19 +33,18 @@ class LoggedPlant:
         pass
 
 
-def replay_full(log_path: Path, out: Path, scenario: Scenario | None = None, fmu: Path | None = None) -> Path:
+def replay_full(log: Log, out: Path, scenario: Scenario | None = None, fmu: Path | None = None,
+                origin: str = "log") -> Path:
     """Run the scenario embedded in the log (or `scenario`) again, writing `out`."""
-    log = read_log(log_path)
-    scenario = scenario or from_record(log.metadata["scenario"], str(log_path))
+    scenario = scenario or from_record(log.metadata["scenario"], origin)
     text = log.attachments.get("scenario.toml", b"").decode()
     run(scenario, text, out, fmu=fmu)
     return out
 
 
-def replay_controllers(log_path: Path, out: Path, scenario: Scenario | None = None) -> Path:
+def replay_controllers(log: Log, out: Path, scenario: Scenario | None = None, origin: str = "log") -> Path:
     """Feed the logged plant outputs to fresh controller blocks, writing `out` (no FMU)."""
-    log = read_log(log_path)
-    scenario = scenario or from_record(log.metadata["scenario"], str(log_path))
+    scenario = scenario or from_record(log.metadata["scenario"], origin)
     metadata = {name: log.metadata[name] for name in ("versions", "fmu") if name in log.metadata}
     logger = McapLogger(out, {"scenario": to_record(scenario), **metadata}, extras=[Scene(scenario)])
     system(scenario, LoggedPlant(log, scenario.simulation.step_s), [logger], timing=False).run()
