@@ -18,7 +18,8 @@ from fmpy import read_model_description
 
 from cosim.export.controller_fmu import build as build_controller
 from cosim.export.interface import UNITS
-from cosim.fmi.block import REAL, unit_of
+from cosim.fmi.block import unit_of
+from cosim.fmi.fmu import KINDS
 from cosim.loop.blocks import plant_parameters
 from cosim.loop.scenario import Scenario
 from cosim.ssp.ssd import Component, Connector, Link, Parameter, SystemStructure, write_ssp
@@ -28,26 +29,28 @@ LINKS = (("plant", "x_meas", "controller", "x_meas"), ("plant", "y_meas", "contr
          ("controller", "u1", "plant", "u1"), ("controller", "u2", "plant", "u2"))
 
 
-def connectors(fmu: Path) -> list[Connector]:
-    """The FMU's inputs and outputs as SSD connectors, with their types and units."""
+def connectors(md) -> list[Connector]:
+    """The inputs and outputs of an FMU (md: its model description) as SSD connectors, with
+    their types and units."""
     found = []
-    for v in read_model_description(str(fmu)).modelVariables:
+    for v in md.modelVariables:
         if v.causality in ("input", "output"):
-            kind = "Real" if v.type in REAL else "Boolean" if v.type == "Boolean" else "Integer"
+            kind = KINDS[v.type]
             found.append(Connector(v.name, v.causality, kind, unit_of(v) if kind == "Real" else None))
     return found
 
 
 def plant_component(scenario: Scenario, fmu: Path, source: str) -> Component:
-    md = {v.name: v for v in read_model_description(str(fmu)).modelVariables}
+    md = read_model_description(str(fmu))
+    variables = {v.name: v for v in md.modelVariables}
     parameters = []
     for name, value in plant_parameters(scenario).items():
-        v = md[name]
-        if v.type in REAL:
+        v = variables[name]
+        if KINDS[v.type] == "Real":
             parameters.append(Parameter(name, "Real", repr(float(value)), unit_of(v)))
         else:
             parameters.append(Parameter(name, "Integer", str(int(value))))
-    return Component("plant", source, connectors(fmu), parameters)
+    return Component("plant", source, connectors(md), parameters)
 
 
 def export(scenario: Scenario, scenario_text: str, out_dir: Path, progress=None) -> dict[str, Path]:
@@ -60,7 +63,7 @@ def export(scenario: Scenario, scenario_text: str, out_dir: Path, progress=None)
     sources = {"plant": f"resources/{plant.name}", "controller": f"resources/{controller.name}"}
     system = SystemStructure(
         name=scenario.name,
-        components=[Component("controller", sources["controller"], connectors(controller)),
+        components=[Component("controller", sources["controller"], connectors(read_model_description(str(controller)))),
                     plant_component(scenario, plant, sources["plant"])],
         connections=[Link(*link) for link in LINKS],
         stop_time_s=scenario.simulation.stop_time_s,

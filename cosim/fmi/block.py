@@ -11,10 +11,7 @@ from __future__ import annotations
 from typing import Any, Mapping
 
 from cosim.errors import FmuError
-from cosim.fmi.fmu import Fmu
-
-REAL = ("Real", "Float64")
-OTHER = ("Integer", "Int32", "Enumeration", "Boolean")
+from cosim.fmi.fmu import KINDS, Fmu
 
 
 class BoundError(RuntimeError):
@@ -37,7 +34,7 @@ def signals(fmu: Fmu, causalities: tuple[str, ...]) -> dict[str, str]:
     for v in fmu.model_description.modelVariables:
         if v.causality not in causalities:
             continue
-        if v.type not in REAL + OTHER or v.dimensions:
+        if v.type not in KINDS or v.dimensions:
             raise FmuError(f"{fmu.path.name}: variable {v.name} is of type {v.type}"
                            f"{' (an array)' if v.dimensions else ''}, which the master does not exchange")
         chosen[v.name] = unit_of(v)
@@ -65,8 +62,8 @@ class FmuBlock:
         self.bounds = list((bounds or {}).items())
         fmu.reset()
         fmu.initialize(start_time, dict(parameters or {}))
-        self._real_in = [s for s in self.inputs if fmu.variables[s].type in REAL]
-        self._real_out = [s for s in self.outputs if fmu.variables[s].type in REAL]
+        self._real_in = [s for s in self.inputs if KINDS.get(fmu.variables[s].type) == "Real"]
+        self._real_out = [s for s in self.outputs if KINDS.get(fmu.variables[s].type) == "Real"]
         self._other_in = [s for s in self.inputs if s not in self._real_in]
         self._other_out = [s for s in self.outputs if s not in self._real_out]
         self._io = fmu.step_io(self._real_in, self._real_out)
@@ -90,10 +87,11 @@ class FmuBlock:
 
 def _start(variable):
     """An input's start value as a number (FMI requires inputs to have one; 0 if it has none)."""
+    kind = KINDS.get(variable.type)
     if variable.start is None:
-        return 0.0 if variable.type in REAL else 0
-    if variable.type in REAL:
+        return 0.0 if kind == "Real" else 0
+    if kind == "Real":
         return float(variable.start)
-    if variable.type == "Boolean":
+    if kind == "Boolean":
         return str(variable.start).lower() in ("true", "1")
     return int(variable.start)

@@ -25,15 +25,22 @@ from cosim.errors import FmuError
 
 _STATUS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
 ERROR_CATEGORIES = ("logStatusDiscard", "logStatusError", "logStatusFatal")  # the standard names
+# the scalar types exchanged, FMI 2.0 and 3.0 names -> one kind
+KINDS = {"Real": "Real", "Float64": "Real", "Integer": "Integer", "Int32": "Integer", "Enumeration": "Integer",
+         "Boolean": "Boolean"}
+# a kind -> fmpy's name for it in get/set calls, by FMI version
+CALL_NAMES = {2: {"Real": "Real", "Integer": "Integer", "Boolean": "Boolean"},
+              3: {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}}
 
 
 class Fmu:
     """An instantiated FMU. Use as a context manager, or call free()."""
 
-    def __init__(self, path: str | Path, instance_name: str = "plant", validate: bool = True):
-        """validate: check the model description against the FMI schema (fmpy's check)."""
+    def __init__(self, path: str | Path, instance_name: str = "plant", validate: bool = True, model_description=None):
+        """validate: check the model description against the FMI schema (fmpy's check);
+        model_description: the file's, as fmpy has already read it (then it is not read again)."""
         self.path = Path(path)
-        self.model_description = read_model_description(str(self.path), validate=validate)
+        self.model_description = model_description or read_model_description(str(self.path), validate=validate)
         self.fmi_version = int(self.model_description.fmiVersion.split(".")[0])
         self.variables = {v.name: v for v in self.model_description.modelVariables}
         self.messages: list[str] = []
@@ -133,14 +140,11 @@ class Fmu:
 
     def _typed(self, name: str, verb: str):
         """fmpy's get or set function for the variable's type (Real, Integer, Boolean)."""
-        kind = self.variables[name].type
-        if kind in ("Real", "Float64"):
-            kind = "Real" if self.fmi_version == 2 else "Float64"
-        elif kind in ("Integer", "Int32", "Enumeration"):
-            kind = "Integer" if self.fmi_version == 2 else "Int32"
-        elif kind != "Boolean":
-            raise FmuError(f"{self.path.name}: variable {name} is of type {kind}, which cannot be read or set here")
-        return getattr(self.raw, f"{verb}{kind}")
+        kind = KINDS.get(self.variables[name].type)
+        if kind is None:
+            raise FmuError(f"{self.path.name}: variable {name} is of type {self.variables[name].type}, "
+                           "which cannot be read or set here")
+        return getattr(self.raw, f"{verb}{CALL_NAMES[self.fmi_version][kind]}")
 
     def set(self, name: str, value) -> None:
         (vr,) = self.value_references([name])

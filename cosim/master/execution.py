@@ -218,10 +218,10 @@ class Execution:
         order = {b.name: i for i, b in enumerate(self.simulators)}
         fresh = {}
         for block in self.simulators:
-            pairs = [(signal, *self.sources[(block.name, signal)]) for signal in block.inputs
-                     if order.get(self.sources.get((block.name, signal), ("",))[0], len(order)) < order[block.name]]
-            if pairs:
-                fresh[block.name] = pairs
+            for signal in block.inputs:
+                source = self.sources.get((block.name, signal))
+                if source is not None and order.get(source[0], len(order)) < order[block.name]:
+                    fresh.setdefault(block.name, []).append((signal, *source))
         return fresh
 
     def _fail(self, block, signal, t, problem) -> ExecutionError:

@@ -164,13 +164,14 @@ def read_ssp(path: Path) -> tuple[SystemStructure, bytes]:
     try:
         with zipfile.ZipFile(path) as archive:
             text = archive.read(SSD_NAME)
+            root = _parse(text, name)
+            _check_parameter_files(archive, root, name)
     except FileNotFoundError:
         raise SspError(f"{path}: no such file") from None
     except KeyError:
         raise SspError(f"{name}: no {SSD_NAME} in the archive") from None
     except (zipfile.BadZipFile, zlib.error, OSError) as error:
         raise SspError(f"{name}: not a readable SSP archive (a zip file): {error}") from None
-    _check_parameter_files(path, text, name)
     try:
         ssd = read_ssd(str(path), validate=True)
     except Exception as error:  # fmpy raises Exception for a schema violation, lxml its own errors
@@ -187,27 +188,29 @@ def read_ssp(path: Path) -> tuple[SystemStructure, bytes]:
             raise SspError(f"{name}: connection to the system's own connector {c.startConnector or c.endConnector!r}: "
                            "only connections between components are supported")
         connections.append(Link(c.startElement, c.startConnector, c.endElement, c.endConnector))
-    start, stop, step = _default_experiment(text, name)
+    start, stop, step = _default_experiment(root, name)
     return SystemStructure(ssd.name, components, connections, stop, step, start), text
 
 
-def _check_parameter_files(path: Path, text: bytes, name: str) -> None:
-    """Every parameter file (.ssv) a binding names is in the archive and is XML."""
+def _parse(text: bytes, name: str) -> ET.Element:
     try:
-        root = ET.fromstring(text)
+        return ET.fromstring(text)
     except ET.ParseError as error:
         raise SspError(f"{name}: {SSD_NAME} is not XML: {error}") from None
-    with zipfile.ZipFile(path) as archive:
-        for binding in root.iter(_q(SSD, "ParameterBinding")):
-            source = binding.get("source")
-            if source is None:
-                continue
-            try:
-                ET.fromstring(archive.read(source))
-            except KeyError:
-                raise SspError(f"{name}: parameter file {source}: not in the archive") from None
-            except (ET.ParseError, zipfile.BadZipFile, zlib.error) as error:
-                raise SspError(f"{name}: parameter file {source}: cannot be read: {error}") from None
+
+
+def _check_parameter_files(archive: zipfile.ZipFile, root: ET.Element, name: str) -> None:
+    """Every parameter file (.ssv) a binding names is in the archive and is XML."""
+    for binding in root.iter(_q(SSD, "ParameterBinding")):
+        source = binding.get("source")
+        if source is None:
+            continue
+        try:
+            ET.fromstring(archive.read(source))
+        except KeyError:
+            raise SspError(f"{name}: parameter file {source}: not in the archive") from None
+        except (ET.ParseError, zipfile.BadZipFile, zlib.error) as error:
+            raise SspError(f"{name}: parameter file {source}: cannot be read: {error}") from None
 
 
 def _first_problem(error: Exception) -> str:
@@ -234,9 +237,8 @@ def _component(element, archive: str) -> Component:
     return Component(element.name, element.source, connectors, parameters)
 
 
-def _default_experiment(text: bytes, archive: str) -> tuple[float, float | None, float | None]:
-    """startTime, stopTime and libcosim's baseStepSize (None where the file gives none)."""
-    root = ET.fromstring(text)
+def _default_experiment(root: ET.Element, archive: str) -> tuple[float, float | None, float | None]:
+    """startTime, stopTime and libcosim's baseStepSize (None where the SSD gives none)."""
     experiment = root.find(_q(SSD, "DefaultExperiment"))
     if experiment is None:
         return 0.0, None, None

@@ -18,12 +18,10 @@ from fmpy import read_model_description
 
 from cosim.errors import FmuError, SspError
 from cosim.fmi.block import FmuBlock, declared_unit
-from cosim.fmi.fmu import Fmu
+from cosim.fmi.fmu import KINDS, Fmu
 from cosim.master.execution import ConfigurationError, Connection, Execution
 from cosim.ssp.ssd import Link, SystemStructure, read_ssp
 
-TYPES = {"Real": "Real", "Float64": "Real", "Integer": "Integer", "Int32": "Integer", "Enumeration": "Integer",
-         "Boolean": "Boolean"}  # FMI 2.0 and 3.0 names -> one name
 CAUSALITY_OF_KIND = {"input": ("input",), "output": ("output",), "parameter": ("parameter",),
                      "calculatedParameter": ("calculatedParameter",), "inout": ("input", "output")}
 
@@ -89,7 +87,7 @@ def load(path: str | Path, locals: bool = False) -> LoadedSystem:
             file, digest = extracted[component.source]
             md = _model_description(file, component.name, component.source, name)
             _check_connectors(component, md, name)
-            fmus[component.name] = Fmu(file, instance_name=component.name, validate=False)
+            fmus[component.name] = Fmu(file, instance_name=component.name, model_description=md)
             sources[component.name] = (component.source, digest)
         _check_connections(structure, fmus, name)
         _check_loops(structure, fmus, name)
@@ -175,10 +173,10 @@ def _variable(fmus: dict[str, Fmu], link: Link, end: str, name: str):
 def _check_connections(structure: SystemStructure, fmus: dict[str, Fmu], name: str) -> None:
     for link in structure.connections:
         start, end = _variable(fmus, link, "start", name), _variable(fmus, link, "end", name)
-        if TYPES.get(start.type) != TYPES.get(end.type):
+        if KINDS.get(start.type) != KINDS.get(end.type):
             raise SspError(f"{name}: connection {link}: type mismatch, {start.type} -> {end.type}")
         start_unit, end_unit = declared_unit(start), declared_unit(end)
-        if TYPES[start.type] == "Real" and None not in (start_unit, end_unit) and start_unit != end_unit:
+        if KINDS.get(start.type) == "Real" and None not in (start_unit, end_unit) and start_unit != end_unit:
             raise SspError(f"{name}: connection {link}: unit mismatch, {start_unit} -> {end_unit}")
 
 
@@ -226,7 +224,7 @@ def _parameter_values(component, fmu: Fmu, name: str) -> dict:
         if v is None or v.causality not in ("parameter", "input") or v.variability == "constant":
             raise SspError(f"{name}: component {component.name}: parameter {p.name!r} is not a parameter or input "
                            f"of {component.source}")
-        kind = TYPES.get(v.type)
+        kind = KINDS.get(v.type)
         if kind != p.type:
             raise SspError(f"{name}: component {component.name}: parameter {p.name} is given as {p.type}, "
                            f"but the FMU's variable is {v.type}")

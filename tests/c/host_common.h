@@ -1,6 +1,7 @@
 /*
  * What the test hosts share: the FMI 2.0 callbacks, symbol lookup that exits when a
- * function is missing, and CALL, which returns 4 from the caller when an FMI call fails.
+ * function is missing, CALL, which returns 4 from the caller when an FMI call fails, and
+ * fmi2_start, which instantiates and initializes an FMI 2.0 co-simulation instance.
  */
 #ifndef HOST_COMMON_H
 #define HOST_COMMON_H
@@ -47,5 +48,37 @@ static void *symbol(void *library, const char *name) {
             return 4;                                                                              \
         }                                                                                          \
     } while (0)
+
+typedef struct {
+    int (*step)(Instance, double, double, int);
+    GetSet set, get;
+    void (*release)(Instance);
+} Fmi2;
+
+/* The stepping functions of an FMI 2.0 binary in `f`, and a new instance of it, set up at
+ * t = 0 and out of initialization mode; NULL if a call fails. */
+static Instance fmi2_start(void *lib, Fmi2 *f, const char *name, const char *token, const char *resources) {
+    static const Callbacks2 callbacks = {logger2, calloc, free, NULL, NULL};
+    Instance (*instantiate)(const char *, int, const char *, const char *, const Callbacks2 *,
+                            int, int) = symbol(lib, "fmi2Instantiate");
+    int (*setup)(Instance, int, double, double, int, double) = symbol(lib, "fmi2SetupExperiment");
+    int (*enter)(Instance) = symbol(lib, "fmi2EnterInitializationMode");
+    int (*leave)(Instance) = symbol(lib, "fmi2ExitInitializationMode");
+    Instance c;
+    f->step = symbol(lib, "fmi2DoStep");
+    f->set = (GetSet)symbol(lib, "fmi2SetReal");
+    f->get = (GetSet)symbol(lib, "fmi2GetReal");
+    f->release = symbol(lib, "fmi2FreeInstance");
+    c = instantiate(name, 1 /* fmi2CoSimulation */, token, resources, &callbacks, 0, 0);
+    if (c == NULL) {
+        return NULL;
+    }
+    if (setup(c, 0, 0.0, 0.0, 0, 0.0) != 0 || enter(c) != 0 || leave(c) != 0) {
+        fprintf(stderr, "failed: initialization of %s\n", name);
+        f->release(c);
+        return NULL;
+    }
+    return c;
+}
 
 #endif

@@ -15,9 +15,9 @@
 #include "host_common.h"
 
 int main(int argc, char **argv) {
-    static const Callbacks2 callbacks = {logger2, calloc, free, NULL, NULL};
     void *lib;
     Instance c;
+    Fmi2 f;
     uint32_t inputs[2], outputs[2];
     double position[2], u[2];
     int k;
@@ -34,29 +34,18 @@ int main(int argc, char **argv) {
     inputs[1] = (uint32_t)atoi(argv[5]);
     outputs[0] = (uint32_t)atoi(argv[6]);
     outputs[1] = (uint32_t)atoi(argv[7]);
-    Instance (*instantiate)(const char *, int, const char *, const char *, const Callbacks2 *, int,
-                            int) = symbol(lib, "fmi2Instantiate");
-    int (*setup)(Instance, int, double, double, int, double) = symbol(lib, "fmi2SetupExperiment");
-    int (*enter)(Instance) = symbol(lib, "fmi2EnterInitializationMode");
-    int (*leave)(Instance) = symbol(lib, "fmi2ExitInitializationMode");
-    int (*step)(Instance, double, double, int) = symbol(lib, "fmi2DoStep");
-    GetSet set = (GetSet)symbol(lib, "fmi2SetReal"), get = (GetSet)symbol(lib, "fmi2GetReal");
-    void (*release)(Instance) = symbol(lib, "fmi2FreeInstance");
-    c = instantiate("controller", 1 /* fmi2CoSimulation */, argv[3], argv[2], &callbacks, 0, 0);
+    c = fmi2_start(lib, &f, "controller", argv[3], argv[2]);
     if (c == NULL) {
         return 4;
     }
-    CALL(setup(c, 0, 0.0, 0.0, 0, 0.0));
-    CALL(enter(c));
-    CALL(leave(c));
     for (k = 0; k < 200; k++) {
         position[0] = 0.1 * (k * 0.01);
         position[1] = -0.2;
-        CALL(set(c, inputs, 2, position));
-        CALL(step(c, k * 0.01, 0.01, 1));
-        CALL(get(c, outputs, 2, u));
+        CALL(f.set(c, inputs, 2, position));
+        CALL(f.step(c, k * 0.01, 0.01, 1));
+        CALL(f.get(c, outputs, 2, u));
         printf("%.17g %.17g\n", u[0], u[1]);
     }
-    release(c);
+    f.release(c);
     return 0;
 }

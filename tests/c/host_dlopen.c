@@ -27,32 +27,21 @@ static void logger3(void *env, int status, const char *category, const char *mes
 }
 
 static int run_fmi2(void *lib, const char *token) {
-    static const Callbacks2 callbacks = {logger2, calloc, free, NULL, NULL};
-    Instance (*instantiate)(const char *, int, const char *, const char *, const Callbacks2 *,
-                            int, int) = symbol(lib, "fmi2Instantiate");
-    int (*setup)(Instance, int, double, double, int, double) = symbol(lib, "fmi2SetupExperiment");
-    int (*enter)(Instance) = symbol(lib, "fmi2EnterInitializationMode");
-    int (*leave)(Instance) = symbol(lib, "fmi2ExitInitializationMode");
-    int (*step)(Instance, double, double, int) = symbol(lib, "fmi2DoStep");
-    GetSet set = (GetSet)symbol(lib, "fmi2SetReal"), get = (GetSet)symbol(lib, "fmi2GetReal");
-    void (*release)(Instance) = symbol(lib, "fmi2FreeInstance");
     const uint32_t inputs[] = {1, 2}, outputs[] = {4, 5};
     double u[] = {1.0, 0.5}, xy[2];
     int k;
-    Instance c = instantiate("plant", 1 /* fmi2CoSimulation */, token, "", &callbacks, 0, 0);
+    Fmi2 f;
+    Instance c = fmi2_start(lib, &f, "plant", token, "");
     if (c == NULL) {
         return 4;
     }
-    CALL(setup(c, 0, 0.0, 0.0, 0, 0.0));
-    CALL(enter(c));
-    CALL(leave(c));
     for (k = 0; k < 100; k++) {
-        CALL(set(c, inputs, 2, u));
-        CALL(step(c, k * 0.01, 0.01, 1));
+        CALL(f.set(c, inputs, 2, u));
+        CALL(f.step(c, k * 0.01, 0.01, 1));
     }
-    CALL(get(c, outputs, 2, xy));
+    CALL(f.get(c, outputs, 2, xy));
     printf("%.17g %.17g\n", xy[0], xy[1]);
-    release(c);
+    f.release(c);
     return 0;
 }
 
