@@ -235,6 +235,8 @@ def command_export(args) -> int:
     from cosim.export.closed_loop import export
     from cosim.loop.scenario import load
 
+    if args.out.exists() and not args.out.is_dir():
+        raise UsageError(f"--out {args.out}: is a file; give the folder to write the FMUs and the SSP archive into")
     scenario, text = load(resolve_scenario(args.scenario))
     for kind, path in export(scenario, text, args.out, progress=_progress).items():
         print(f"{kind:<16} {path}")

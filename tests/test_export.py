@@ -197,6 +197,15 @@ def test_the_settings_are_parameters_and_bad_values_are_refused_by_name(exported
             fmu.do_step(0.0, 0.02)
 
 
+def test_out_must_be_a_folder(tmp_path):
+    taken = tmp_path / "taken.ssp"
+    taken.write_text("mine")
+    result = cosim("export", "heol_nominal", "--out", taken)
+    assert result.returncode == 2 and taken.read_text() == "mine"
+    assert result.stderr.strip() == (f"cosim: --out {taken}: is a file; give the folder to write the FMUs and the "
+                                     "SSP archive into")
+
+
 def test_the_nmpc_baseline_is_not_exported_and_says_why(tmp_path):
     scenario = tmp_path / "nmpc.toml"
     scenario.write_text('[reference]\nkind = "R1"\n\n[controller]\nkind = "nmpc"\n')
