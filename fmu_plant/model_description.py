@@ -19,6 +19,9 @@ HEADERS = ("model.h", "instance.h")
 START_TIME_S = 0.0
 STOP_TIME_S = 20.0
 STEP_SIZE_S = 0.01
+# A communication step may be at most this many holds of p long (model.c, MAX_HOLDS_PER_STEP):
+# the cost of a doStep stays bounded whatever p_hold is.
+MAX_HOLDS_PER_STEP = 16
 
 DESCRIPTION = (
     "Dubins car with crosswind mismatch: dx/dt = u1 cos(u2), dy/dt = u1 (1 + p) sin(u2), "
@@ -84,7 +87,9 @@ VARIABLES: tuple[Variable, ...] = (
     ),
     Variable(
         "p_hold", 12, "Float64", "parameter", "s", 1.0,
-        "Hold time of the internal mismatch: a new value at start + k p_hold",
+        "Hold time of the internal mismatch: a new value at start + k p_hold. With p_amplitude > 0, "
+        f"a communication step may be at most {MAX_HOLDS_PER_STEP} p_hold long (doStep refuses a longer "
+        "one), so that the cost of a step is bounded",
         min=1e-9,
     ),
     Variable(
@@ -281,7 +286,9 @@ so results do not depend on the communication step size.</p>
 <h2>Mismatch p</h2>
 <p>p = p_int + p_ext. p_int is constant on each interval [start + k p_hold, start + (k+1) p_hold):
 p_int = p_amplitude (2 U_k - 1), where U_k = (z_k &gt;&gt; 11) 2<sup>-53</sup> and z_k is output k of
-SplitMix64 started from (1 &lt;&lt; 32) | p_seed. The output p is the value in force during the coming step.</p>
+SplitMix64 started from (1 &lt;&lt; 32) | p_seed. The output p is the value in force during the coming step.
+With p_amplitude &gt; 0 a communication step may be at most """ f"{MAX_HOLDS_PER_STEP}" """ p_hold long: doStep refuses a
+longer one (an error naming p_hold), so that a step splits a bounded number of switches.</p>
 <h2>Measurement noise</h2>
 <p>At communication point n (n = 0 at the start), with z_j the outputs of SplitMix64 started from
 (2 &lt;&lt; 32) | noise_seed and U_j = (z_j &gt;&gt; 11) 2<sup>-53</sup> in [0, 1):

@@ -65,6 +65,8 @@ BAD = {
     "non-convex": ("[[obstacles]]\nkind = 'polygon'\nvertices_m = [[0, 0], [2, 0], [1, 0.2], [2, 2], [0, 2]]\n",
                    "not strictly convex"),
     "bad-fmi": ("[simulation]\nfmi_version = 1\n", "simulation.fmi_version = 1: must be one of 2, 3"),
+    "hold-shorter-than-the-step-allows": ("[disturbance]\namplitude = 0.5\nhold_s = 1e-9\n",
+                                          "disturbance.hold_s = 1e-09: must be at least simulation.step_s / 16"),
 }
 
 

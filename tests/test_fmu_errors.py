@@ -97,6 +97,33 @@ def test_bad_steps(running, step, words):
     _fails(lambda: running.do_step(*step), *words)
 
 
+def test_any_p_hold_the_plant_accepts_steps_in_bounded_time(fmu):
+    """p_hold = 1e-9 s (its min) with a 0.01 s step would split 1e7 switches in one doStep: the
+    step is refused at once, naming p_hold; 16 holds per step are the most a step may span."""
+    import time
+
+    from fmu_plant.model_description import MAX_HOLDS_PER_STEP
+
+    fmu.initialize(0.0, {"p_amplitude": 0.5, "p_hold": 1e-9})
+    started = time.perf_counter()
+    _fails(lambda: fmu.do_step(0.0, 0.01), "p_hold", f"{MAX_HOLDS_PER_STEP} times")
+    assert time.perf_counter() - started < 0.5
+    fmu.reset()
+    fmu.initialize(0.0, {"p_amplitude": 0.5, "p_hold": 0.01 / MAX_HOLDS_PER_STEP})
+    for k in range(100):
+        fmu.do_step(k * 0.01, 0.01)  # at the limit: fine
+
+
+def test_the_step_limit_is_the_same_in_the_c_model_the_model_description_and_the_scenario_reader():
+    import re
+
+    from cosim.loop import scenario
+    from fmu_plant.model_description import C_SOURCES, MAX_HOLDS_PER_STEP
+
+    (value,) = re.findall(r"#define MAX_HOLDS_PER_STEP (\d+)", (C_SOURCES / "model.c").read_text())
+    assert int(value) == MAX_HOLDS_PER_STEP == scenario.MAX_HOLDS_PER_STEP
+
+
 def test_calls_in_the_wrong_state(fmu):
     _fails(lambda: fmu.do_step(0.0, 0.01), "DoStep", "not allowed in instantiated")
     fmu.reset()

@@ -310,6 +310,9 @@ NAME = re.compile(r"\w[\w .+-]{0,99}")
 MAX_STEPS = 200_000  # steps of a run: 2000 s at 0.01 s, a log of about 500 MB
 MAX_WINDOW_STEPS = 10_000  # steps of an estimator window, a synchronisation window, a lookahead
 MAX_ITEMS = 1_000  # obstacles of a scenario, vertices of a polygon
+# The plant FMU refuses a step longer than this many holds of p (fmu_plant.model_description has
+# the same number; this module travels in the controller FMU, which carries no fmu_plant).
+MAX_HOLDS_PER_STEP = 16
 
 
 def _scenario(scenario: Scenario, where: str) -> Scenario:
@@ -322,6 +325,11 @@ def _scenario(scenario: Scenario, where: str) -> Scenario:
                             "(the most a run may have)")
     if abs(round(stop / step) * step - stop) > 1e-9 * max(1.0, stop):
         raise ScenarioError(f"simulation.stop_time_s = {stop!r}: must be a multiple of simulation.step_s = {step!r}")
+    hold = scenario.disturbance.hold_s
+    if scenario.disturbance.amplitude > 0.0 and step > MAX_HOLDS_PER_STEP * hold:
+        raise ScenarioError(f"disturbance.hold_s = {hold!r}: must be at least simulation.step_s / {MAX_HOLDS_PER_STEP} "
+                            f"= {step / MAX_HOLDS_PER_STEP:g} s (the plant FMU splits at most {MAX_HOLDS_PER_STEP} "
+                            "switches of p in one step)")
     window = getattr(scenario.controller, "window_s", None)
     windows = {"controller.window_s": window, "synchronisation.window_s": scenario.synchronisation.window_s,
                "controller.lookahead_s": getattr(scenario.controller, "lookahead_s", None),

@@ -14,6 +14,10 @@
 /* The shortest hold of p [s]: far above the tolerance of switch instants. */
 #define MIN_P_HOLD 1e-9
 
+/* A communication step may be at most this many holds of p long (with p_amplitude > 0): a
+ * doStep splits at most this many switches of p, so its cost is bounded whatever p_hold is. */
+#define MAX_HOLDS_PER_STEP 16
+
 /* ---------------------------------------------------------------------------
  * Variables: name, type and role, for checks and messages.
  * ------------------------------------------------------------------------- */
@@ -331,6 +335,12 @@ int dubins_do_step(DubinsModel *m, double current_time, double h, char *message)
         int64_t k = hold_interval(m, current_time);
         if ((t_end - m->start_time) / m->p_hold > 1e15) {
             return fail(message, "p_hold = %g s is too small for t = %g s", m->p_hold, t_end);
+        }
+        if (h > MAX_HOLDS_PER_STEP * m->p_hold) {
+            return fail(message,
+                        "a communication step of %g s is longer than %d times p_hold = %g s: p "
+                        "would switch more than %d times inside it (use p_hold >= step / %d)",
+                        h, MAX_HOLDS_PER_STEP, m->p_hold, MAX_HOLDS_PER_STEP, MAX_HOLDS_PER_STEP);
         }
         while (remaining > 0.0) {
             double next_switch = switch_time(m, k + 1);
