@@ -18,10 +18,10 @@ import shutil
 import subprocess
 import sys
 import tempfile
-import zipfile
 from pathlib import Path
 
 from fmu_plant import __version__
+from fmu_plant.archive import folder_members, write_zip
 from fmu_plant.model_description import (
     C_SOURCES,
     HEADERS,
@@ -37,8 +37,6 @@ from fmu_plant.model_description import (
 
 DEFAULT_OUT = Path("build") / "fmu"
 FMI_VERSIONS = (2, 3)
-# Zip entries get a fixed date so that the same binary gives the same FMU bytes.
-ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 
 class BuildError(RuntimeError):
@@ -134,18 +132,6 @@ def _record_compiler(build_dir: Path, unzipdir: Path) -> None:
     (unzipdir / "documentation" / "build.json").write_text(json.dumps(info, indent=2) + "\n")
 
 
-def _zip(unzipdir: Path, fmu: Path) -> None:
-    fmu.parent.mkdir(parents=True, exist_ok=True)
-    partial = fmu.with_name(f".{fmu.name}.{os.getpid()}.part")
-    with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as archive:
-        for path in sorted(p for p in unzipdir.rglob("*") if p.is_file()):
-            info = zipfile.ZipInfo(path.relative_to(unzipdir).as_posix(), date_time=ZIP_DATE)
-            info.compress_type = zipfile.ZIP_DEFLATED
-            info.external_attr = 0o644 << 16
-            archive.writestr(info, path.read_bytes())
-    partial.replace(fmu)
-
-
 def build_fmu(fmi_version: int, out_dir: Path = DEFAULT_OUT) -> Path:
     """Build one FMU into out_dir and return its path."""
     if fmi_version not in FMI_VERSIONS:
@@ -157,7 +143,7 @@ def build_fmu(fmi_version: int, out_dir: Path = DEFAULT_OUT) -> Path:
         _write_unzipped(fmi_version, unzipdir)
         _compile(unzipdir, build_dir)
         _record_compiler(build_dir, unzipdir)
-        _zip(unzipdir, fmu)
+        write_zip(fmu, folder_members(unzipdir))
     return fmu
 
 

@@ -212,3 +212,22 @@ def test_the_nmpc_baseline_is_not_exported_and_says_why(tmp_path):
     result = cosim("export", scenario, "--out", tmp_path / "out")
     assert result.returncode == 2
     assert result.stderr.startswith("cosim: nmpc: the NMPC baseline is not exported") and "Traceback" not in result.stderr
+
+
+def test_two_exports_are_the_same_bytes(tmp_path, exported):
+    """An SSP and its FMUs can be checked into a repository and diffed: a second export, more
+    than the 2 s resolution of zip dates later, gives byte-identical files."""
+    import time
+
+    from cosim.export.closed_loop import export
+
+    first = exported("heol_nominal")
+    time.sleep(max(0.0, 2.1 - (time.time() - min(p.stat().st_mtime for p in first.iterdir()))))
+    scenario, text = load(SCENARIOS / "heol_nominal.toml")
+    export(scenario, text, tmp_path)
+    names = sorted(p.name for p in first.iterdir())
+    assert names == sorted(p.name for p in tmp_path.iterdir())
+    for name in names:
+        assert (tmp_path / name).read_bytes() == (first / name).read_bytes(), name
+    with zipfile.ZipFile(tmp_path / "heol_nominal.ssp") as archive:
+        assert {info.date_time for info in archive.infolist()} == {(1980, 1, 1, 0, 0, 0)}

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from cosim.errors import UsageError, require
 from cosim.loop.scenario import Nmpc, Scenario
+from fmu_plant.archive import write_zip, zip_members
 
 ROOT = Path(__file__).resolve().parent.parent.parent
 BUNDLE = ("cosim/__init__.py", "cosim/errors.py", "cosim/master/__init__.py", "cosim/master/execution.py",
@@ -76,5 +77,5 @@ def build(scenario: Scenario, scenario_text: str, out_dir: Path, fmi_version: in
             sys.modules.pop(module, None)
             while str(stage) in sys.path:
                 sys.path.remove(str(stage))
-        shutil.move(built, target)
+        write_zip(target, zip_members(built))  # the builder's zip has the build's dates: rewritten, reproducible
     return target

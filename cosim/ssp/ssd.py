@@ -22,6 +22,7 @@ from pathlib import Path
 from xml.etree import ElementTree as ET
 
 from cosim.errors import SspError
+from fmu_plant.archive import write_zip
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -141,15 +142,9 @@ def to_xml(system: SystemStructure) -> bytes:
 
 
 def write_ssp(path: Path, system: SystemStructure, files: dict[str, Path]) -> Path:
-    """Write the archive: SystemStructure.ssd, and each file (an FMU) under its archive name.
-    Written beside the target and renamed, so that a failure leaves no half archive."""
-    partial = path.with_name(f".{path.name}.partial")
-    with zipfile.ZipFile(partial, "w", compression=zipfile.ZIP_DEFLATED) as archive:
-        archive.writestr(SSD_NAME, to_xml(system))
-        for name, source in files.items():
-            archive.write(source, name)
-    partial.replace(path)
-    return path
+    """Write the archive: SystemStructure.ssd, and each file (an FMU) under its archive name;
+    the same bytes for the same content (fmu_plant.archive), and no half archive on failure."""
+    return write_zip(path, {SSD_NAME: to_xml(system), **{name: Path(source).read_bytes() for name, source in files.items()}})
 
 
 # ---- reading -------------------------------------------------------------------------------
