@@ -138,16 +138,26 @@ def records_in(content: bytes, base: int = 0):
         offset = framed.end
 
 
+def _checked(data: bytes, offset: int, limit: int) -> Framed:
+    """The record at offset, parsed and checked, chunks decompressed too; Damage otherwise."""
+    framed = parse(data, offset, limit)
+    if isinstance(framed.record, Chunk):
+        chunk_content(framed.record, framed.offset)
+    return framed
+
+
 def next_intact(data: bytes, offset: int, limit: int) -> Framed | None:
-    """The first record after offset that frames, parses and checks (chunks included), for
-    recovery past damage; None if there is none."""
+    """The first record after offset that frames, parses and checks (chunks included) and is
+    followed by another such record or by the end, for recovery past damage; None if there is
+    none. The second record guards against a false start inside damaged bytes (a chunk's own
+    length field, say, can read as the header of a small record)."""
     for match in _CANDIDATE.finditer(data, offset + 1, limit):
         try:
-            framed = parse(data, match.start(), limit)
-            if isinstance(framed.record, Chunk):
-                chunk_content(framed.record, framed.offset)
-            elif framed.record is None:
+            framed = _checked(data, match.start(), limit)
+            if framed.record is None:
                 continue  # an unknown opcode proves nothing
+            if framed.end < limit:
+                _checked(data, framed.end, limit)
             return framed
         except Damage:
             continue
