@@ -1,9 +1,11 @@
 """Golden-log regression: every paper scenario, regenerated, matches its log in logs/golden/.
 
 Tolerances: rtol = atol = 1e-9 (cosim.analysis.compare's defaults). On the same machine a run is
-bit-identical to its golden log; the tolerance absorbs last-bit differences of the C library's
+bit-identical to its golden log, record by record (cosim.analysis.testing.log_records: all but
+the versions of the environment); the tolerance absorbs last-bit differences of the C library's
 transcendental functions elsewhere. After a deliberate change of behaviour, rewrite the golden
-logs with `python -m pytest tests/test_golden.py --update-golden` and commit them.
+logs with `python -m pytest tests/test_golden.py --update-golden` and commit them: it rewrites
+only the logs whose records changed, so on an unchanged tree it changes nothing.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from cosim.analysis.replay import replay_controllers, replay_full
 from cosim.log.logfile import read_log
 from cosim.loop.scenario import load
 from cosim.loop.run import run
-from cosim.analysis.testing import assert_log_matches
+from cosim.analysis.testing import assert_log_matches, record_differences
 
 PAPER = ["sync_off", "sync_on", "heol_nominal", "heol_perturbed", "mfpc_nominal", "mfpc_perturbed"]
 
@@ -30,10 +32,67 @@ def regenerated(tmp_path_factory, fmus, update_golden):
         scenario, text = load(SCENARIOS / f"{name}.toml")
         paths[name] = folder / f"{name}.mcap"
         run(scenario, text, paths[name], fmu=fmus[scenario.simulation.fmi_version])
-        if update_golden:
+        golden = GOLDEN / f"{name}.mcap"
+        if update_golden and (not golden.exists() or record_differences(paths[name], golden)):
             GOLDEN.mkdir(parents=True, exist_ok=True)
-            shutil.copyfile(paths[name], GOLDEN / f"{name}.mcap")
+            shutil.copyfile(paths[name], golden)
     return paths
+
+
+@pytest.mark.parametrize("name", PAPER)
+def test_the_golden_log_is_what_the_code_writes(regenerated, name):
+    """Record by record, byte for byte, but the environment's versions: a committed golden log
+    that the code no longer writes (a stale one) fails here even where compare's tolerances
+    or its structure checks would not see it."""
+    assert record_differences(regenerated[name], GOLDEN / f"{name}.mcap") == []
+
+
+def test_the_record_check_sees_a_changed_attachment_and_ignores_versions(tmp_path, regenerated):
+    from mcap.writer import Writer
+
+    from cosim.log.logfile import salvage
+
+    records, _ = salvage(regenerated["sync_on"])
+
+    def rewrite(path, change):
+        """The data section's records, changed, written again by another library."""
+        from mcap.records import Attachment, Channel, DataEnd, Message, Metadata, Schema
+
+        with open(path, "wb") as stream:
+            writer = Writer(stream)
+            writer.start(profile="", library="another library 9.9")
+            for r in records:
+                if isinstance(r, DataEnd):
+                    break
+                r = change(r)
+                if isinstance(r, Schema):
+                    writer.register_schema(r.name, r.encoding, r.data)
+                elif isinstance(r, Channel):
+                    writer.register_channel(r.topic, r.message_encoding, r.schema_id, dict(r.metadata))
+                elif isinstance(r, Message):
+                    writer.add_message(r.channel_id, r.log_time, r.data, r.publish_time, r.sequence)
+                elif isinstance(r, Metadata):
+                    writer.add_metadata(r.name, dict(r.metadata))
+                elif isinstance(r, Attachment):
+                    writer.add_attachment(r.create_time, r.log_time, r.name, r.media_type, r.data)
+            writer.finish()
+        return path
+
+    def other_versions(r):
+        from mcap.records import Metadata
+
+        return Metadata(name=r.name, metadata={"fmpy": "0.0.0"}) if getattr(r, "name", None) == "versions" else r
+
+    def other_token(r):
+        from mcap.records import Attachment
+
+        if isinstance(r, Attachment) and r.name == "modelDescription.xml":
+            return Attachment(r.log_time, r.create_time, r.name, r.media_type, r.data.replace(b"{", b"{0", 1))
+        return r
+
+    assert record_differences(rewrite(tmp_path / "versions.mcap", other_versions), regenerated["sync_on"]) == []
+    (problem,) = record_differences(rewrite(tmp_path / "token.mcap", other_token), regenerated["sync_on"])
+    assert "attachment 'modelDescription.xml'" in problem
 
 
 @pytest.mark.parametrize("name", PAPER)

@@ -12,6 +12,8 @@ import sys
 import websockets
 
 from conftest import SCENARIOS
+from foxglove_parser import parse_schemas
+from test_schema_parsers import schema_records
 
 SHORT = (SCENARIOS / "heol_nominal.toml").read_text().replace("stop_time_s = 20.0", "stop_time_s = 3.0")
 
@@ -29,13 +31,13 @@ async def _listen(port: int, want: int):
             break
         except OSError:
             await asyncio.sleep(0.05)
-    advertised, frames = set(), 0
+    advertised, frames = {}, 0  # topic -> (schema name, schema text)
     async with connection:
         async for message in connection:
             if isinstance(message, str):
                 data = json.loads(message)
                 if data["op"] == "advertise":
-                    advertised |= {c["topic"] for c in data["channels"]}
+                    advertised |= {c["topic"]: (c["schemaName"], c["schema"]) for c in data["channels"]}
                     await connection.send(json.dumps({"op": "subscribe", "subscriptions": [
                         {"id": c["id"], "channelId": c["id"]} for c in data["channels"]]}))
             elif message[0] == 1:  # a message data frame
@@ -57,8 +59,13 @@ def test_a_websocket_client_on_loopback_gets_the_channels_and_messages(tmp_path,
     finally:
         out, err = process.communicate(timeout=60)
     assert process.returncode == 0, err
-    assert {"/plant", "/sensor", "/planner", "/controller", "/tf", "/scene"} <= advertised
+    assert {"/plant", "/sensor", "/planner", "/controller", "/tf", "/scene/static", "/scene/obstacles",
+            "/scene/bypass", "/scene/trail"} <= set(advertised)
     assert frames >= 50
+    # the schemas the server advertises are the log's, and a Foxglove-family parser takes them
+    assert advertised == {topic: record for topic, record in schema_records(tmp_path / "live.mcap").items()}
+    for topic, result in zip(advertised, parse_schemas(list(advertised.values()))):
+        assert "error" not in result and result["datatypes"][advertised[topic][0]], topic
     assert f"ws://127.0.0.1:{port}" in err
 
 

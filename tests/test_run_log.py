@@ -215,8 +215,8 @@ def test_a_run_killed_with_sigkill_loses_at_most_the_last_second(tmp_path, fmus)
     assert not path.exists()  # a reader never meets half a log at the path
     (partial,) = tmp_path.glob(".killed.mcap.*.partial")  # the unfinished log, under a name of its own
     counts = _complete_messages(partial)
-    assert len(counts) == len(CHANNELS) + 2  # every channel has messages, /tf and /scene too
-    per_step = [times for times in counts.values() if len(times) > 100]  # all but /scene
+    assert len(counts) == len(CHANNELS) + 5  # every channel has messages, /tf and the four /scene/* too
+    per_step = [times for times in counts.values() if len(times) > 100]  # all but /scene/*
     assert len(per_step) == len(CHANNELS) + 1
     for times in per_step:
         assert times == [k * 10_000_000 for k in range(len(times))]  # complete and in order

@@ -8,6 +8,7 @@ import subprocess
 import tarfile
 
 import jsonschema
+import numpy as np
 import pytest
 
 from conftest import GOLDEN, ROOT
@@ -16,7 +17,8 @@ GOLDEN_HEOL = GOLDEN / "heol_nominal.mcap"
 from scenario_runs import run_scenario
 
 FOXGLOVE_SCHEMAS = "@foxglove/schemas@2.1.0"  # Foxglove's published JSON Schemas, from the npm registry
-TYPES = {"/tf": "FrameTransform", "/scene": "SceneUpdate"}
+TYPES = {"/tf": "FrameTransform", "/scene/static": "SceneUpdate", "/scene/obstacles": "SceneUpdate",
+         "/scene/bypass": "SceneUpdate", "/scene/trail": "SceneUpdate"}
 
 
 @pytest.fixture(scope="session")
@@ -37,9 +39,14 @@ def foxglove_schemas(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def scene_runs(tmp_path_factory, fmus):
-    folder = tmp_path_factory.mktemp("scene")
-    return {name: run_scenario(folder, name, fmus)[0] for name in ("heol_nominal", "mfpc_perturbed", "sync_on")}
+def scene_folder(tmp_path_factory):
+    return tmp_path_factory.mktemp("scene")
+
+
+@pytest.fixture(scope="module")
+def scene_runs(scene_folder, fmus):
+    """The logs of three bundled scenarios, written into scene_folder as <name>.mcap."""
+    return {name: run_scenario(scene_folder, name, fmus)[0] for name in ("heol_nominal", "mfpc_perturbed", "sync_on")}
 
 
 @pytest.mark.parametrize("name", ["heol_nominal", "mfpc_perturbed", "sync_on"])
@@ -52,19 +59,74 @@ def test_scene_messages_validate_against_foxglove_schemas(scene_runs, foxglove_s
             validator.validate(message)
 
 
-def test_tf_every_step_scene_only_on_changes(scene_runs):
+def test_the_carried_schemas_are_foxglove_s_published_ones(foxglove_schemas):
+    from cosim.log.foxglove_schemas import foxglove_schema
+
+    for kind in set(TYPES.values()):
+        assert json.loads(foxglove_schema(f"foxglove.{kind}")) == foxglove_schemas[kind]
+
+
+def test_the_scene_channels_carry_the_published_schemas(scene_runs, scene_folder):
+    from cosim.log.foxglove_schemas import foxglove_schema
+    from mcap.reader import make_reader
+
+    with open(scene_folder / "heol_nominal.mcap", "rb") as stream:
+        summary = make_reader(stream).get_summary()
+    schemas = {c.topic: summary.schemas[c.schema_id] for c in summary.channels.values()}
+    for topic, kind in TYPES.items():
+        assert schemas[topic].name == f"foxglove.{kind}" and schemas[topic].encoding == "jsonschema"
+        assert schemas[topic].data == foxglove_schema(f"foxglove.{kind}")  # the published text, never a stub
+
+
+def test_tf_every_step(scene_runs):
     log = scene_runs["heol_nominal"]
     assert len(log.scene["/tf"]) == 2001
-    assert log.scene["/tf"][1000]["translation"]["x"] == pytest.approx(log["/plant"]["x"][1000])
-    updates = log.scene["/scene"]
-    assert 5 < len(updates) < 60  # the first frame, the detection, the path, the trail each second
-    first = {e["id"] for e in updates[0]["entities"]}
-    assert {"reference", "car", "obstacle-0"} <= first and "zone-0" not in first
-    ids = [e["id"] for u in updates for e in u["entities"]]
-    assert ids.count("reference") == 1 and ids.count("car") == 1  # written once
-    assert ids.count("zone-0") == 1 and ids.count("obstacle-0") == 2  # unseen, then seen
-    assert ids.count("active-path") >= 1
-    assert any(d["id"] == "active-path" for u in updates for d in u["deletions"])  # bypass over
+    car = log.scene["/tf"][1000]
+    assert car["child_frame_id"] == "car" and car["parent_frame_id"] == "world"
+    assert (car["translation"]["x"], car["translation"]["y"]) == (log["/plant"]["x"][1000], log["/plant"]["y"][1000])
+    assert car["timestamp"] == {"sec": 10, "nsec": 0}
+
+
+def _ids(message) -> list[str]:
+    return [e["id"] for e in message["entities"]]
+
+
+def test_each_scene_topic_holds_its_whole_state_in_every_message(scene_runs):
+    """A player re-delivers only the newest message of each topic after a seek: each message
+    replaces everything its topic showed (a deletion of all, then the entities)."""
+    log = scene_runs["heol_nominal"]
+    (static,) = log.scene["/scene/static"]  # sent once: it never changes
+    assert _ids(static) == ["reference", "car"]
+    for topic in ("/scene/obstacles", "/scene/bypass", "/scene/trail"):
+        for message in log.scene[topic]:
+            assert [d["type"] for d in message["deletions"]] == [1], topic  # DELETE ALL first
+    obstacles = log.scene["/scene/obstacles"]
+    assert [_ids(m) for m in obstacles] == [["obstacle-0", "zone-0"]] * 2  # at t = 0, then when detected
+    grey, seen = (m["entities"][0]["cylinders"][0]["color"] for m in obstacles)
+    assert grey["r"] == grey["g"] and seen["r"] > seen["g"]
+    bypass = log.scene["/scene/bypass"]
+    assert _ids(bypass[0]) == [] and _ids(bypass[-1]) == []  # none at the start, none once it is over
+    assert any(_ids(m) == ["bypass"] for m in bypass)
+
+
+def test_the_trail_is_the_path_so_far_with_a_bounded_size(scene_runs):
+    from cosim.loop.scene import TRAIL_EVERY_S, TRAIL_POINTS
+
+    log = scene_runs["heol_nominal"]
+    trail = log.scene["/scene/trail"]
+    assert len(trail) == round(20 / TRAIL_EVERY_S) + 1
+    times = log.log_times["/scene/trail"]
+    x, y = log["/plant"]["x"], log["/plant"]["y"]
+    for message, ns in zip(trail, times):
+        (entity,) = message["entities"]
+        points = entity["lines"][0]["points"]
+        k = int(ns // 10_000_000)
+        assert len(points) <= 2 * TRAIL_POINTS + 1
+        assert (points[-1]["x"], points[-1]["y"]) == (x[k], y[k])  # it ends at the car
+        assert abs(points[0]["x"] - x[0]) < 1e-3 and abs(points[0]["y"] - y[0]) < 1e-3  # it starts at the start
+        # every point is where the car was: within 1 mm of a logged position up to step k
+        for p in points[:-1]:
+            assert np.min(np.hypot(x[:k + 1] - p["x"], y[:k + 1] - p["y"])) < 1e-3
 
 
 def _layout_paths(layout) -> set[str]:
@@ -152,15 +214,40 @@ def _close_figures():
     plt.close("all")
 
 
-def test_the_plane_shows_the_bypass_above_the_car_and_names_obstacles_and_zones(scene_runs):
+def test_the_plane_shows_the_car_over_the_bypass_and_names_obstacles_and_zones(scene_runs):
     from cosim.analysis.plots import figures
 
     plane = figures(scene_runs["heol_nominal"])["xy"].axes[0]
     lines = {line.get_label(): line for line in plane.get_lines()}
-    assert lines["bypass / junction"].get_zorder() > lines["car"].get_zorder()
+    assert lines["car"].get_zorder() > lines["bypass / junction"].get_zorder()  # the car is not hidden
+    assert lines["bypass / junction"].get_alpha() < 1.0
     legend = [text.get_text() for text in plane.get_legend().get_texts()]
     assert {"reference", "car", "bypass / junction", "obstacle", "danger zone (+0.5 m)"} <= set(legend)
     assert not any(label.startswith("collision") for label in legend)
+    # heol_nominal passes inside the 0.5 m margin: the figure says so, where it happens
+    (closest,) = [label for label in legend if label.startswith("closest")]
+    assert closest.endswith("inside the danger zone")
+
+
+def test_every_figure_is_titled_with_the_scenario_s_name(scene_runs):
+    from cosim.analysis.plots import FIGURES, figures
+
+    drawn = figures(scene_runs["mfpc_perturbed"])
+    assert list(drawn) == list(FIGURES)
+    assert all(figure.axes[0].get_title().startswith("mfpc_perturbed: ") for figure in drawn.values())
+
+
+def test_the_synchronised_start_is_marked_where_the_car_joins_its_reference(scene_runs):
+    from cosim.analysis.plots import figures
+
+    log = scene_runs["sync_on"]
+    plane = figures(log)["xy"].axes[0]
+    (mark,) = [line for line in plane.get_lines() if line.get_label().startswith("joins the reference")]
+    (mx,), (my,) = mark.get_xdata(), mark.get_ydata()
+    k = [m for m in log["/planner"]["mode"]].index("tracking")  # the junction from the start is over
+    assert (mx, my) == (log["/planner"]["x_ref"][k], log["/planner"]["y_ref"][k])
+    assert mx > log["/plant"]["x"][0]  # ahead of the start (4, -2), not behind it
+    assert np.hypot(log["/plant"]["x"][k] - mx, log["/plant"]["y"][k] - my) < 0.1  # the car is there
 
 
 def test_y_and_x_show_the_original_and_the_active_reference(scene_runs):

@@ -1,5 +1,5 @@
 """Logs and tools that never lie: atomic writes, verified reads, recovery past damage, a full
-disk, names that stay file names, and a /scene that grows linearly."""
+disk, names that stay file names, and scene topics that grow linearly."""
 
 from __future__ import annotations
 
@@ -145,5 +145,5 @@ def test_the_scene_grows_linearly_with_the_run(tmp_path, fmus):
                                                                                  f"stop_time_s = {stop}.0"))
         out = tmp_path / f"s{stop}.mcap"
         assert cosim("run", scenario, "--out", out).returncode == 0
-        sizes[stop] = sum(len(d) for topic, _, d in _messages(out) if topic == "/scene")
+        sizes[stop] = sum(len(d) for topic, _, d in _messages(out) if topic.startswith("/scene/"))
     assert sizes[100] <= 6 * sizes[20], sizes

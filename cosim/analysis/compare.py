@@ -1,8 +1,9 @@
 """Signal-by-signal comparison of two run logs: structure first, then values with tolerances,
 reporting the FIRST divergence (time, topic.field, golden value, new value, tolerance).
 
-The Foxglove scene topics (/tf, /scene) are derived from the signals; they are compared for
-presence and message counts only."""
+The Foxglove scene topics (/tf, /scene/...) hold nested messages: they are compared message by
+message, leaf by leaf (a leaf is named by its path, `/scene/trail.entities[0].lines[0].points[3].x`):
+the same leaves, numbers within the tolerance (atol + rtol |golden|), strings and booleans equal."""
 
 from __future__ import annotations
 
@@ -109,6 +110,46 @@ def _structure(new: Log, golden: Log) -> list[str]:
     return problems
 
 
+def _leaves(value, path: str, out: list) -> list:
+    """The leaves of a decoded JSON message, in order: (path, value)."""
+    if isinstance(value, dict):
+        for key, item in value.items():
+            _leaves(item, f"{path}.{key}", out)
+    elif isinstance(value, list):
+        for i, item in enumerate(value):
+            _leaves(item, f"{path}[{i}]", out)
+    else:
+        out.append((path, value))
+    return out
+
+
+def _number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _compare_scene(topic: str, golden: list[dict], new: list[dict], times, rtol: float, atol: float):
+    """(structure problems, SignalReport, (log time ns, first Divergence) or None) of one scene
+    topic whose messages are as many in both logs."""
+    worst, problems = 0.0, []
+    for k, (g, n) in enumerate(zip(golden, new)):
+        g_leaves, n_leaves = _leaves(g, topic, []), _leaves(n, topic, [])
+        if [p for p, _ in g_leaves] != [p for p, _ in n_leaves]:
+            problems.append(f"channel {topic}: message {k} at log time {times[k]} ns has other fields than golden")
+            return problems, SignalReport(f"{topic} (content)", None, "same fields", False), None
+        for (path, a), (_, b) in zip(g_leaves, n_leaves):
+            if _number(a) and _number(b):
+                error, tolerance = abs(b - a), atol + rtol * abs(a)
+                worst = max(worst, error)
+                if not error <= tolerance:
+                    return problems, SignalReport(f"{topic} (content)", error, f"{atol:g} + {rtol:g} |golden|",
+                                                  False), (times[k], Divergence(times[k] / 1e9, path, a, b, tolerance))
+            elif a != b or type(a) is not type(b):
+                return problems, SignalReport(f"{topic} (content)", None, "equal", False), \
+                    (times[k], Divergence(times[k] / 1e9, path, a, b, None))
+    return problems, SignalReport(f"{topic} (content)", worst, f"{atol:g} + {rtol:g} |golden| (strings equal)",
+                                  True), None
+
+
 def _value(v):
     if isinstance(v, (float, np.floating)):
         return None if math.isnan(v) else float(v)
@@ -149,6 +190,15 @@ def compare(new: Log, golden: Log, rtol: float = DEFAULT_RTOL, atol: float = DEF
         if bad.size and (first is None or (times[bad[0]], order) < first[:2]):
             k = int(bad[0])
             first = (times[k], order, Divergence(times[k] / 1e9, signal, _value(g[k]), _value(n[k]), float(tolerance[k])))
+    for order, topic in enumerate(sorted(set(golden.scene) & set(new.scene)), start=len(report.signals)):
+        if len(golden.scene[topic]) != len(new.scene[topic]):
+            continue  # a structural difference, reported above
+        times = golden.log_times[topic]
+        problems, signal, divergence = _compare_scene(topic, golden.scene[topic], new.scene[topic], times, rtol, atol)
+        report.structure += problems
+        report.signals.append(signal)
+        if divergence is not None and (first is None or (divergence[0], order) < first[:2]):
+            first = (divergence[0], order, divergence[1])
     report.first_divergence = None if first is None else first[2]
     return report
 

@@ -1,8 +1,10 @@
 """The paper's figures from a log, with matplotlib: x(t), y(t), the (x, y) plane with the
-obstacles and their danger zones, u1 and u2 with their references, and p. References are
-drawn in red dash-dot, as in the paper; x(t) and y(t) show the original reference (at the
-synchronised time t + tau) beside the active one (bypasses and junctions included); the bypass
-is drawn above the car's path, and a collision is marked where it happens."""
+obstacles and their danger zones, u1 and u2 with their references, and p, each titled with the
+scenario's name. References are drawn in red dash-dot, as in the paper; x(t) and y(t) show the
+original reference (at the synchronised time t + tau) beside the active one (bypasses and
+junctions included); the car's path is drawn over the bypass, which is wide and translucent, so
+that a car inside the danger zone shows; a collision is marked where it happens, and a car
+synchronised at the start is marked where it joins its reference."""
 
 from __future__ import annotations
 
@@ -23,16 +25,19 @@ from cosim.loop.scenario import from_record  # noqa: E402
 
 REFERENCE_STYLE = {"color": "red", "linestyle": "-.", "linewidth": 1.2}
 ORIGINAL_STYLE = {"color": "0.55", "linestyle": ":", "linewidth": 1.2}
-BYPASS_STYLE = {"color": "tab:green", "linewidth": 2.2, "alpha": 0.85, "zorder": 4}
-CAR_STYLE = {"color": "black", "linewidth": 1.2, "zorder": 3}
+BYPASS_STYLE = {"color": "tab:green", "linewidth": 3.5, "alpha": 0.45, "zorder": 3}
+CAR_STYLE = {"color": "black", "linewidth": 1.0, "zorder": 4}
 ZONE_STYLE = {"edgecolor": "blue", "facecolor": "none", "linewidth": 1.2}
 OBSTACLE_STYLE = {"edgecolor": "black", "facecolor": "0.6"}
+CLOSEST_STYLE = {"marker": "o", "markerfacecolor": "none", "markeredgecolor": "magenta", "markersize": 9,
+                 "markeredgewidth": 1.5, "linestyle": "none", "zorder": 5}
 COLLISION_STYLE = {"marker": "X", "color": "red", "markersize": 11, "linestyle": "none", "zorder": 5}
 FIGURES = ("x", "y", "xy", "u1", "u2", "p")
 
 
-def _time_figure(t, value, label, unit, reference=None, reference_label=None, original=None):
+def _time_figure(title, t, value, label, unit, reference=None, reference_label=None, original=None):
     figure, axes = plt.subplots(figsize=(6.4, 3.6))
+    axes.set_title(title, fontsize="medium")
     axes.plot(t, value, color="black", linewidth=1.2, label=label)
     if original is not None:
         axes.plot(t, original, label=f"{reference_label} original (t + tau)", **ORIGINAL_STYLE)
@@ -53,12 +58,13 @@ def _plane(log: Log):
     reference, margin = scenario.reference, scenario.avoidance.margin_m
     t = plant["t"]
     figure, axes = plt.subplots(figsize=(6.4, 4.8))
+    axes.set_title(f"{scenario.name}: path in the plane", fontsize="medium")
     xr, yr = reference.positions(np.linspace(t[0] + planner["tau"][0], t[-1] + planner["tau"][-1], 1000))
     axes.plot(xr, yr, label="reference", **REFERENCE_STYLE)
     axes.plot(plant["x"], plant["y"], label="car", **CAR_STYLE)
     axes.plot(plant["x"][0], plant["y"][0], "o", color="black", markersize=4)
     bypassing = np.array([m != "tracking" for m in planner["mode"]])
-    if bypassing.any():  # above the car's path, which it mostly covers
+    if bypassing.any():  # under the car's path, which it would otherwise hide
         axes.plot(np.where(bypassing, planner["x_ref"], np.nan), np.where(bypassing, planner["y_ref"], np.nan),
                   label="bypass / junction", **BYPASS_STYLE)
     for i, obstacle in enumerate(scenario.obstacles):
@@ -71,13 +77,19 @@ def _plane(log: Log):
         else:
             axes.add_patch(PolygonPatch(obstacle.vertices_m, closed=True, **OBSTACLE_STYLE, **solid))
             axes.add_patch(PolygonPatch(obstacle.zone_polygon(margin), closed=True, **ZONE_STYLE, **zone))
-    inside = np.flatnonzero(clearance(log, scenario.obstacles) < 0.0)
+    distances = clearance(log, scenario.obstacles)
+    if scenario.obstacles and not np.any(distances < 0.0):  # the closest approach, inside the zone or not
+        k = int(np.argmin(distances))
+        where = "inside the danger zone" if distances[k] < margin else "outside the danger zone"
+        axes.plot(plant["x"][k], plant["y"][k], label=f"closest: {distances[k]:.3f} m, {where}", **CLOSEST_STYLE)
+    inside = np.flatnonzero(distances < 0.0)
     if inside.size:  # where the car first entered an obstacle
         k = int(inside[0])
         axes.plot(plant["x"][k], plant["y"][k], label=f"collision (t = {plant['t'][k]:.2f} s)", **COLLISION_STYLE)
-    if planner["tau"][0] != 0.0:  # synchronised at start: the point of the reference it chose
-        x0, y0, _, _ = reference(t[0] + planner["tau"][0])
-        axes.plot(x0, y0, "o", color="cyan", markersize=6, label="synchronised point")
+    if planner["tau"][0] != 0.0:  # synchronised at start: where the junction ends on the reference
+        k = _joined(planner["mode"])
+        axes.plot(planner["x_ref"][k], planner["y_ref"][k], "o", color="cyan", markeredgecolor="black", zorder=5,
+                  markersize=7, label=f"joins the reference (t = {t[k]:.2f} s)")
     axes.set_aspect("equal", adjustable="datalim")
     axes.set_xlabel("x [m]")
     axes.set_ylabel("y [m]")
@@ -87,18 +99,25 @@ def _plane(log: Log):
     return figure
 
 
+def _joined(modes) -> int:
+    """The first step at which the planner tracks its reference, the junction from the start over."""
+    return next((k for k, mode in enumerate(modes) if mode == "tracking"), len(modes) - 1)
+
+
 def figures(log: Log) -> dict:
     """The paper's figure set of a run, by name."""
     plant, planner = log["/plant"], log["/planner"]
     t = plant["t"]
-    x_original, y_original = from_record(log.metadata["scenario"]).reference.positions(t + planner["tau"])
+    scenario = from_record(log.metadata["scenario"])
+    x_original, y_original = scenario.reference.positions(t + planner["tau"])
+    name = scenario.name
     return {
-        "x": _time_figure(t, plant["x"], "x", "m", planner["x_ref"], "x_ref", x_original),
-        "y": _time_figure(t, plant["y"], "y", "m", planner["y_ref"], "y_ref", y_original),
+        "x": _time_figure(f"{name}: x", t, plant["x"], "x", "m", planner["x_ref"], "x_ref", x_original),
+        "y": _time_figure(f"{name}: y", t, plant["y"], "y", "m", planner["y_ref"], "y_ref", y_original),
         "xy": _plane(log),
-        "u1": _time_figure(t, plant["u1"], "u1", "m/s", planner["u1_ref"], "u1_ref"),
-        "u2": _time_figure(t, plant["u2"], "u2", "rad", planner["u2_ref"], "u2_ref"),
-        "p": _time_figure(t, plant["p"], "p", "1"),
+        "u1": _time_figure(f"{name}: speed u1", t, plant["u1"], "u1", "m/s", planner["u1_ref"], "u1_ref"),
+        "u2": _time_figure(f"{name}: heading u2", t, plant["u2"], "u2", "rad", planner["u2_ref"], "u2_ref"),
+        "p": _time_figure(f"{name}: crosswind mismatch p", t, plant["p"], "p", "1"),
     }
 
 

@@ -10,7 +10,8 @@ the summary's index), and:
   chunks, metadata, attachments) and its chunk, metadata and attachment indexes (offsets,
   lengths, times);
 - each message must be a JSON object with exactly the fields of its channel's JSON Schema, of
-  the declared types (numbers, null, strings; a boolean is not a number).
+  the declared types (numbers, strings; a boolean is not a number; null only in a number field
+  declared `"nullable": true`, the non-finite values, see cosim.log.mcap_log).
 
 Any failure is a LogError: one line naming the file and what is damaged (byte offset, topic,
 log time). recover() goes past damage instead.
@@ -80,8 +81,12 @@ class _Checks:
 
 
 def _types(spec) -> tuple:
+    """The Python types a field's schema allows: its `type` (one name, or a list of them as in
+    older logs), with None added where it is `nullable`; any type for what is not flat."""
     names = spec.get("type", []) if isinstance(spec, dict) else []
-    names = [names] if isinstance(names, str) else names
+    names = [names] if isinstance(names, str) else list(names)
+    if isinstance(spec, dict) and spec.get("nullable") is True:
+        names.append("null")
     allowed = {"number": _NUMBER, "integer": (int,), "string": (str,), "null": (type(None),)}
     return tuple(t for name in names for t in allowed.get(name, (object,))) or (object,)
 

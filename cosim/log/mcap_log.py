@@ -7,13 +7,19 @@ metadata records given by the caller (`scenario`, `versions`, `fmu`) and attachm
 written first; zstd chunks, flushed at least once per simulated second; a run that fails ends
 with a metadata record `error` and a finished, indexed file.
 
-Non-finite numbers are written as JSON `null` (JavaScript readers reject NaN and Infinity).
+A numeric field's schema is `{"type": "number", "nullable": true, ...}`: one type, as the
+JSON-schema parsers of Foxglove-family viewers require, and `nullable` (OpenAPI's keyword, which
+those parsers ignore) says that a non-finite value is written as JSON `null` (JavaScript readers
+reject NaN and Infinity). Our reader accepts null in a number field only where nullable is true.
+Extra topics (the scene) carry Foxglove's published JSON Schemas (cosim/log/foxglove_schemas/).
 """
 
 from __future__ import annotations
 
 import json
+import logging
 import os
+import re
 import uuid
 from pathlib import Path
 from typing import Any, Mapping
@@ -24,6 +30,7 @@ from foxglove import Channel, Context, Schema
 from foxglove.mcap import MCAPWriteOptions
 
 from cosim.errors import LogWriteError
+from cosim.log.foxglove_schemas import foxglove_schema
 
 
 def encode(message: Mapping[str, Any]) -> bytes:
@@ -34,7 +41,7 @@ def encode(message: Mapping[str, Any]) -> bytes:
 def _field_schema(value, unit: str) -> dict:
     if isinstance(value, str):
         return {"type": "string"}
-    return {"type": ["number", "null"], "description": f"unit: {unit or '1'}; null when not finite"}
+    return {"type": "number", "nullable": True, "description": f"unit: {unit or '1'}; null when not finite"}
 
 
 def channel_schema(block, record: Mapping[str, Any]) -> dict:
@@ -52,6 +59,25 @@ def _log_bytes(channel: Channel):
     if base is not None:
         return base.log
     return lambda data, log_time: channel.log(data, log_time=log_time)
+
+
+class _WriteErrors(logging.Handler):
+    """The SDK's reports of messages it could not write: a message that fills a compression
+    block is written to the file inside Channel.log, and a failure there is logged (to the
+    Python logger SINK_LOGGER), not raised. The first report is kept, so that the logger stops
+    the run with one line instead of a report per message."""
+
+    SINK_LOGGER = "foxglove.log_sink_set"
+
+    def __init__(self):
+        super().__init__(logging.WARNING)
+        self.first: str | None = None
+
+    def emit(self, record: logging.LogRecord) -> None:
+        if self.first is None:
+            message = record.getMessage()
+            reason = re.search(r'message: "([^"]+)"', message)  # the OS error inside the SDK's report
+            self.first = reason.group(1) if reason else message
 
 
 def partial_path(path: Path) -> Path:
@@ -73,8 +99,8 @@ class McapLogger:
                  attachments: list[tuple[str, str, bytes]] = (), flush_every_s: float = 1.0,
                  context: Context | None = None, extras=(), schema_prefix: str = "dubins"):
         """extras: producers of more topics (the Foxglove scene), each with `topics`
-        ({topic: (schema name, schema description)}) and `messages(k, t, signals)`, which
-        returns [(topic, message)]. A block's channel has the schema `<schema_prefix>.<block>`."""
+        ({topic: Foxglove schema name, such as foxglove.SceneUpdate}) and `messages(k, t, signals)`,
+        which returns [(topic, message)]. A block's channel has the schema `<schema_prefix>.<block>`."""
         self.path = Path(path)
         self.metadata = dict(metadata)
         self.attachments = list(attachments)
@@ -105,6 +131,8 @@ class McapLogger:
             self._writer.flush()
         except (OSError, RuntimeError) as error:
             raise self._failure(error) from None
+        self._errors = _WriteErrors()
+        logging.getLogger(_WriteErrors.SINK_LOGGER).addHandler(self._errors)
 
     def _failure(self, error) -> LogWriteError:
         """Note that writing failed (stop then leaves the partial file as it is) and say why."""
@@ -116,9 +144,8 @@ class McapLogger:
     def _register_extras(self) -> None:
         self._extra_log = {}
         for extra in self.extras:
-            for topic, (name, description) in extra.topics.items():
-                schema = Schema(name=name, encoding="jsonschema", data=json.dumps(
-                    {"title": name, "description": description, "type": "object"}).encode())
+            for topic, name in extra.topics.items():
+                schema = Schema(name=name, encoding="jsonschema", data=foxglove_schema(name))
                 channel = Channel(topic, schema=schema, message_encoding="json", context=self.context)
                 self.channels[topic] = channel
                 self._extra_log[topic] = _log_bytes(channel)
@@ -146,10 +173,13 @@ class McapLogger:
                 self._writer.flush()
         except RuntimeError as error:  # foxglove-sdk's writer: an I/O error (a full disk...)
             raise self._failure(error) from None
+        if self._errors.first is not None:  # a message the SDK could not write
+            raise self._failure(RuntimeError(self._errors.first))
 
     def stop(self, error: str | None) -> None:
         if self._writer is None:
             return
+        logging.getLogger(_WriteErrors.SINK_LOGGER).removeHandler(self._errors)
         writer, self._writer = self._writer, None
         try:
             if not self._failed:

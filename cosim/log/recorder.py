@@ -26,29 +26,34 @@ class Log:
 
 class SignalRecorder:
     """Records each block's signals at every step; `log` is the run as read_log would give it
-    (signals and log times; metadata as given)."""
+    (signals and log times; metadata as given).
+
+    Each step appends a block's values, in its record's order, to one flat list per block (the
+    cheapest thing a step can do); stop() cuts the lists into columns."""
 
     def __init__(self, metadata: dict[str, dict[str, str]]):
         self.log = Log(metadata=dict(metadata))
-        self._rows: dict[str, list[list]] = {}
+        self._values: dict[str, list] = {}
         self._names: dict[str, list[str]] = {}
 
     def start(self, execution) -> None:
         self.step_ns = round(execution.step_size * 1e9)
-        self._rows = {block.name: [] for block in execution.blocks}
+        self._values = {block.name: [] for block in execution.blocks}
 
     def observe(self, k: int, t: float, signals) -> None:
         if k == 0:
             self._names = {name: list(record) for name, record in signals.items()}
-        for name, rows in self._rows.items():
-            rows.append(list(signals[name].values()))
+        for name, values in self._values.items():
+            values.extend(signals[name].values())
 
     def stop(self, error: str | None) -> None:
-        for name, rows in self._rows.items():
+        for name, values in self._values.items():
             names = self._names.get(name, [])
-            columns = {signal: np.array([], dtype=float) for signal in names}
-            # a signal keeps its type for the whole run: strings (modes, detections) or numbers
-            for signal, values in zip(names, zip(*rows)):
-                columns[signal] = list(values) if isinstance(values[0], str) else np.array(values, dtype=float)
+            steps = len(values) // len(names) if names else 0
+            columns = {}
+            for i, signal in enumerate(names):
+                column = values[i::len(names)]
+                # a signal keeps its type for the whole run: strings (modes, detections) or numbers
+                columns[signal] = column if isinstance(column[0], str) else np.array(column, dtype=float)
             self.log.signals[f"/{name}"] = columns
-            self.log.log_times[f"/{name}"] = np.arange(len(rows), dtype=np.int64) * self.step_ns
+            self.log.log_times[f"/{name}"] = np.arange(steps, dtype=np.int64) * self.step_ns
