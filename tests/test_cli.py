@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -20,27 +21,31 @@ def test_run_prints_the_table_and_writes_the_log(tmp_path, fmus):
     out = tmp_path / "h.mcap"
     result = cosim("run", SCENARIOS / "heol_track.toml", "--out", out, "--fmi", 3)
     assert result.returncode == 0, result.stderr
-    header, row = result.stdout.strip().splitlines()[-2:]
-    assert "RMS err [m]" in header and "clear [m]" in header and "ctrl med [us]" in header
-    assert row.split()[0] == "heol_track" and row.split()[1] == "3"
+    header, row = result.stdout.strip().splitlines()
+    assert header.split("  ")[0].strip() == "scenario" and "RMS error [m]" in header and "ctrl [us/step]" in header
+    assert max(len(line) for line in (header, row)) <= 100  # it fits a 100-column terminal
+    assert row.split()[:2] == ["heol_track", "ok"]
     assert 0.0 < float(row.split()[2]) < 0.04
-    assert row.split()[-1] == str(out)
+    assert f"heol_track: log {out}" in result.stderr
     assert out.stat().st_size > 10_000
+    wide = json.loads(cosim("run", SCENARIOS / "heol_track.toml", "--out", out, "--fmi", 3, "--json").stdout)
+    assert wide[0]["fmi"] == 3 and wide[0]["log"] == str(out) and wide[0]["ctrl_median_us"] > 0
 
 
 def test_run_all_prints_a_row_per_bundled_scenario_and_metrics_reads_logs(tmp_path, fmus):
-    result = cosim("run", "--all", cwd=tmp_path)
+    result = cosim("run", "--all", "--json", cwd=tmp_path)
     assert result.returncode == 0, result.stderr
-    rows = result.stdout.strip().splitlines()[1:]
+    rows = json.loads(result.stdout)
     names = sorted(p.stem for p in SCENARIOS.glob("*.toml"))
-    assert [row.split()[0] for row in rows] == names
-    assert all(row.split()[6] == "no" for row in rows)  # no collision
+    assert [row["scenario"] for row in rows] == names
+    assert all(row["result"] == "ok" and row["collision"] is False for row in rows)
     log = tmp_path / "runs" / "heol_nominal.mcap"
-    metrics = cosim("metrics", log)
+    metrics = cosim("metrics", log.relative_to(tmp_path), "--json", cwd=tmp_path)
     assert metrics.returncode == 0, metrics.stderr
-    row = metrics.stdout.strip().splitlines()[-1].split()
-    nominal = next(r.split() for r in rows if r.startswith("heol_nominal"))
-    assert row[:14] == nominal[:14]  # the same metrics from the log as from the run
+    (row,) = json.loads(metrics.stdout)
+    nominal = next(r for r in rows if r["scenario"] == "heol_nominal")
+    timing = {key for key in nominal if key.startswith("ctrl_")}
+    assert {k: v for k, v in nominal.items() if k not in timing} == row  # the same metrics from the log
 
 
 def test_metrics_of_a_missing_log(tmp_path):

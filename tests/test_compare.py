@@ -98,7 +98,7 @@ def test_recover_keeps_every_complete_message_of_a_truncated_file(tmp_path, frac
         read_log(broken)
     complete = [r for r in salvage(broken)[0] if type(r).__name__ == "Message"]
     out = tmp_path / "recovered.mcap"
-    assert recover(broken, out)[0] == len(complete)
+    assert recover(broken, out).messages == len(complete)
     recovered = _indexed_messages(out)
     assert [(t, d) for _, t, d in recovered] == [(m.log_time, m.data) for m in complete]
     assert len(recovered) >= 4 * 2001 * fraction - 4 * 101  # at most the chunk being written is lost
@@ -114,7 +114,16 @@ def test_compare_and_replay_on_a_truncated_file_say_so_in_one_line(tmp_path):
         assert "truncated" in result.stderr and "cosim recover" in result.stderr
     result = cosim("recover", broken, tmp_path / "fixed.mcap")
     assert result.returncode == 0 and "messages recovered" in result.stdout
-    assert cosim("metrics", tmp_path / "fixed.mcap").returncode == 0
+    assert "the run ends at t = " in result.stdout and "cut while writing" in result.stdout  # not damage
+    assert "skipped" not in result.stdout
+    metrics = cosim("metrics", tmp_path / "fixed.mcap")  # a row, marked incomplete, and exit 1
+    assert metrics.returncode == 1 and " incomplete " in metrics.stdout
+    assert "INCOMPLETE: the log ends at t = " in metrics.stderr and "of 20 s" in metrics.stderr
+    for command in (("compare", tmp_path / "fixed.mcap", tmp_path / "fixed.mcap"),
+                    ("replay", tmp_path / "fixed.mcap", "--controllers-only", "--out", tmp_path / "r.mcap")):
+        result = cosim(*command)  # even equal to itself: incomplete is its first line, and exit 1
+        assert result.returncode == 1, result.stderr
+        assert result.stdout.startswith(f"INCOMPLETE: {tmp_path / 'fixed.mcap'}: the log ends at t = ")
 
 
 def test_replay_cli_on_a_golden_log(tmp_path, fmus):

@@ -202,8 +202,7 @@ def test_out_must_be_a_folder(tmp_path):
     taken.write_text("mine")
     result = cosim("export", "heol_nominal", "--out", taken)
     assert result.returncode == 2 and taken.read_text() == "mine"
-    assert result.stderr.strip() == (f"cosim: --out {taken}: is a file; give the folder to write the FMUs and the "
-                                     "SSP archive into")
+    assert result.stderr.strip() == f"cosim: --out {taken}: is a file; give a folder"
 
 
 def test_the_nmpc_baseline_is_not_exported_and_says_why(tmp_path):

@@ -42,7 +42,7 @@ def test_plots_go_beside_the_log_and_the_folder_is_printed(tmp_path, fmus):
     assert result.returncode == 0, result.stderr
     folder = tmp_path / "elsewhere" / "figures" / "run"
     assert sorted(p.name for p in folder.iterdir()) == sorted(f"{n}.png" for n in ("x", "y", "xy", "u1", "u2", "p"))
-    assert f"figures: {folder}" in result.stderr
+    assert f"figures {folder}" in result.stderr
     assert not (tmp_path / "runs").exists()
 
 

@@ -57,7 +57,12 @@ def test_jacobi_gives_the_scenario_run_under_jacobi(exported, scenario_logs, tmp
     ssp, reference = read_log(out), read_log(scenario_logs("mfpc_perturbed", "jacobi"))
     for name in ("x", "y", "x_meas", "y_meas", "p", "u1", "u2"):
         assert np.array_equal(ssp["/plant"][name], reference["/plant"][name]), name
+    # the log contract of SSP logs: a component's row at t_k holds its outputs as the FMU reports
+    # them at t_k; the controller FMU computes in doStep(t_k) what the scenario log shows at t_k,
+    # so its row at t_k+1 is the scenario log's at t_k, and at t = 0 it holds its start values
     assert np.array_equal(ssp["/controller"]["u1"][1:], reference["/controller"]["u1"][:-1])
+    assert ssp["/controller"]["u1"][0] == 0.0 and reference["/controller"]["u1"][0] > 0.0
+    assert np.array_equal(ssp["/controller"]["x_meas"], reference["/controller"]["x_meas"])  # inputs: at t_k
 
 
 def test_gauss_seidel_steps_the_controller_first_and_gives_the_scenario_run(exported, scenario_logs, tmp_path):

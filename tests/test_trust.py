@@ -87,7 +87,8 @@ def test_recover_after_damage_in_the_first_chunk_keeps_every_later_chunk(tmp_pat
     data[first.chunk_start_offset + first.chunk_length // 2] ^= 0x10
     damaged, out = tmp_path / "damaged.mcap", tmp_path / "recovered.mcap"
     damaged.write_bytes(bytes(data))
-    count, skipped = recover(damaged, out)
+    done = recover(damaged, out)
+    count, skipped = done.messages, done.skipped
     everything = _messages(GOLDEN_LOG)
     later = [m for m in everything if m[1] > first.message_end_time]
     kept = _messages(out)
@@ -105,7 +106,8 @@ def test_a_huge_length_field_makes_recover_skip_not_allocate(tmp_path):
     data[first.chunk_start_offset + 1:first.chunk_start_offset + 9] = (2**62).to_bytes(8, "little")
     damaged = tmp_path / "damaged.mcap"
     damaged.write_bytes(bytes(data))
-    count, skipped = recover(damaged, tmp_path / "out.mcap")
+    done = recover(damaged, tmp_path / "out.mcap")
+    count, skipped = done.messages, done.skipped
     assert count > 9000 and "runs past the end" in skipped[0][2]
 
 

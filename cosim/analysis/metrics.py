@@ -86,6 +86,35 @@ def scenario_of(log: Log):
     return scenario
 
 
+def span(log: Log) -> tuple[float, float, float] | None:
+    """(the time of the log's last step, the run's stop time, its step) [s], from the log's
+    channels and its `scenario` or `ssp` record; None when the log says neither."""
+    try:
+        if "scenario" in log.metadata:
+            simulation = from_record(log.metadata["scenario"]).simulation
+            stop, step = simulation.stop_time_s, simulation.step_s
+        elif "ssp" in log.metadata:
+            stop, step = float(log.metadata["ssp"]["stop_time_s"]), float(log.metadata["ssp"]["step_s"])
+        else:
+            return None
+    except (ScenarioError, KeyError, ValueError):
+        return None
+    ends = [times[-1] / 1e9 for topic, times in log.log_times.items() if topic in log.signals and len(times)]
+    return (max(ends) if ends else 0.0), stop, step
+
+
+def incomplete(log: Log) -> str | None:
+    """How a log falls short of its run, for a log whose last step is before its stop time (a
+    run cut while writing, recovered): 'the log ends at t = 2.00 s of 1500 s'; None if it does not."""
+    known = span(log)
+    if known is None:
+        return None
+    end, stop, step = known
+    if end < stop - 0.5 * step:
+        return f"the log ends at t = {end:.2f} s of {stop:g} s (the run was cut)"
+    return None
+
+
 def compute(log: Log) -> Metrics:
     """The metrics of a run; NaN where there is nothing to measure (errors of a run shorter than
     the settling time, a bypass that did not happen). A log that lacks what they need is a

@@ -14,6 +14,7 @@ import dataclasses
 import hashlib
 import json
 import math
+import os
 import shutil
 import tempfile
 import time
@@ -75,6 +76,32 @@ def _set(data, path: list[str], value: float, key: str) -> None:
             raise ScenarioError(f"--vary {key}: {'.'.join(path[:i + 1])} does not exist")
 
 
+def vary_keys() -> list[str]:
+    """The scenario values --vary can draw, as paths: every number of every table (for the
+    controller and the reference, by kind), and an obstacle's (I: its index)."""
+    import typing
+
+    from cosim.loop.scenario import KINDS, Scenario as Whole
+
+    def numbers(cls, prefix: str) -> list[str]:
+        hints = typing.get_type_hints(cls)
+        return [f"{prefix}.{f.name}" for f in dataclasses.fields(cls) if hints[f.name] is float]
+
+    keys = []
+    for f in dataclasses.fields(Whole):
+        if f.name in ("reference", "controller"):
+            for kind, cls in KINDS[f.name].items():
+                keys += [f"{key} ({kind})" for key in numbers(cls, f.name)]
+        elif f.name == "obstacles":
+            keys += ["obstacles.I.center_m.0", "obstacles.I.center_m.1", "obstacles.I.radius_m",
+                     "obstacles.I.vertices_m.V.0", "obstacles.I.vertices_m.V.1"]
+        elif f.name == "start":
+            keys += ["start.x_m", "start.y_m"]
+        elif dataclasses.is_dataclass(f.default):
+            keys += numbers(type(f.default), f.name)
+    return keys
+
+
 def check_varies(base: Scenario, varies: list[Vary]) -> None:
     """Every --vary key names a value of the scenario, and its range holds a valid value at one
     end at least (ScenarioError otherwise). A range that is valid in part is the runs' business:
@@ -126,18 +153,33 @@ def run_scenario(base: Scenario, campaign_seed: int, index: int, varies: list[Va
 
 _instances: dict[str, Fmu] = {}  # one FMU instance per process and FMU file, reused run after run
 _files: dict[str, Path] = {}  # FMUs received as bytes, written once per process
-_folder: list[Path] = []  # this process's private temporary folder, made on first use
+_folder: list[tuple[int, Path]] = []  # (process id, its private temporary folder), made on first use
 
 
 def _private_folder() -> Path:
-    """A folder only this user can read (mkdtemp), removed when the process ends."""
-    if not _folder:
+    """A folder only this user can read (mkdtemp), removed when the process ends: the FMUs
+    received as bytes and the instances' extracted FMUs live in it."""
+    if not _folder or _folder[0][0] != os.getpid():  # a forked worker makes its own
         from multiprocessing import util
 
-        _folder.append(Path(tempfile.mkdtemp(prefix="dubins-campaign-")))
+        _folder[:] = [(os.getpid(), Path(tempfile.mkdtemp(prefix="dubins-campaign-")))]
+        _instances.clear()
+        _files.clear()
         # multiprocessing runs its finalizers when a worker process ends (atexit does not run there)
-        util.Finalize(None, shutil.rmtree, args=(str(_folder[0]), True), exitpriority=0)
-    return _folder[0]
+        util.Finalize(None, release, exitpriority=0)
+    return _folder[0][1]
+
+
+def release() -> None:
+    """Free this process's FMU instances and remove its private folder: what a process that
+    ran campaign runs leaves behind (the campaign's own process calls it at the end, worker
+    processes when they end)."""
+    for instance in _instances.values():
+        instance.free()
+    _instances.clear()
+    _files.clear()
+    if _folder and _folder[0][0] == os.getpid():
+        shutil.rmtree(_folder.pop()[1], ignore_errors=True)
 
 
 def _fmu_file(fmu) -> Path:
@@ -155,9 +197,10 @@ def _fmu_file(fmu) -> Path:
 def record(scenario: Scenario, fmu) -> tuple[Log, dict]:
     """Run a scenario with no log file: its signals in memory, and its wall times (kept out of
     the deterministic results): the controllers' median and mean us per step, the loop's seconds."""
+    folder = _private_folder()  # first: a forked worker starts afresh there
     path = str(_fmu_file(fmu))
     if path not in _instances:
-        _instances[path] = Fmu(path, instance_name="plant")
+        _instances[path] = Fmu(path, instance_name="plant", unzip_parent=folder)
     recorder = SignalRecorder({"scenario": to_record(scenario)})
     execution = system(scenario, plant_block(_instances[path], plant_parameters(scenario)), [recorder])
     started = time.perf_counter()

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import ctypes
 import shutil
+import tempfile
 from pathlib import Path
 
 from fmpy import calloc, extract, free, read_model_description
@@ -36,15 +37,19 @@ CALL_NAMES = {2: {"Real": "Real", "Integer": "Integer", "Boolean": "Boolean"},
 class Fmu:
     """An instantiated FMU. Use as a context manager, or call free()."""
 
-    def __init__(self, path: str | Path, instance_name: str = "plant", validate: bool = True, model_description=None):
+    def __init__(self, path: str | Path, instance_name: str = "plant", validate: bool = True, model_description=None,
+                 unzip_parent: Path | None = None):
         """validate: check the model description against the FMI schema (fmpy's check);
-        model_description: the file's, as fmpy has already read it (then it is not read again)."""
+        model_description: the file's, as fmpy has already read it (then it is not read again);
+        unzip_parent: the folder to extract the FMU into (a new folder in it; default: the
+        system's temporary folder). free() removes what was extracted."""
         self.path = Path(path)
         self.model_description = model_description or read_model_description(str(self.path), validate=validate)
         self.fmi_version = int(self.model_description.fmiVersion.split(".")[0])
         self.variables = {v.name: v for v in self.model_description.modelVariables}
         self.messages: list[str] = []
-        self._unzipdir = extract(str(self.path), include=lambda name: name.startswith(("binaries/", "resources/")))
+        self._unzipdir = extract(str(self.path), include=lambda name: name.startswith(("binaries/", "resources/")),
+                                 unzipdir=None if unzip_parent is None else tempfile.mkdtemp(dir=unzip_parent))
         kwargs = dict(
             guid=self.model_description.guid,
             unzipDirectory=self._unzipdir,

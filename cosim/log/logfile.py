@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import os
 import zlib
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -300,13 +301,28 @@ def salvage(path: str | Path) -> tuple[list, list[tuple[int, int, str]]]:
     return records, skipped
 
 
-def recover(broken: str | Path, out: str | Path) -> tuple[int, list[tuple[int, int, str]]]:
+@dataclass
+class Recovered:
+    messages: int  # the messages kept
+    skipped: list[tuple[int, int, str]]  # byte ranges skipped as damaged: (start, end, why)
+    cut_at_s: float | None  # for a file that has no end (a run killed while writing): its last log time
+
+
+def recover(broken: str | Path, out: str | Path) -> Recovered:
     """Write `out`, a finished, indexed MCAP file holding every intact record of `broken`
-    (schemas, channels, messages, metadata, attachments). Returns the number of messages kept
-    and the byte ranges skipped."""
+    (schemas, channels, messages, metadata, attachments). A file that does not end with the
+    MCAP magic was cut while it was written: what runs to its end (a chunk whose length was not
+    written yet, a record cut short) is the cut, reported as the last log time kept, not as
+    damage."""
     from cosim.log.mcap_log import partial_path
 
     records, skipped = salvage(broken)
+    size = Path(broken).stat().st_size
+    with open(broken, "rb") as stream:
+        stream.seek(max(0, size - len(MAGIC)))
+        cut = stream.read() != MAGIC
+    if cut and skipped and skipped[-1][1] == size:
+        skipped = skipped[:-1]
     if not records:
         raise LogError(f"{broken}: no intact MCAP record could be read from it")
     schemas = {r.id: r for r in records if isinstance(r, Schema)}
@@ -340,4 +356,5 @@ def recover(broken: str | Path, out: str | Path) -> tuple[int, list[tuple[int, i
                 count += 1
         writer.finish()
     os.replace(partial, out)
-    return count, skipped
+    last = max((r.log_time for r in records if isinstance(r, Message)), default=0)
+    return Recovered(count, skipped, last / 1e9 if cut else None)

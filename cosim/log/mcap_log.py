@@ -86,6 +86,12 @@ def partial_path(path: Path) -> Path:
     return path.with_name(f".{path.name}.{os.getpid()}-{uuid.uuid4().hex[:8]}.partial")
 
 
+def partial_owner(partial: Path) -> int | None:
+    """The process id in a partial file's name (partial_path), or None."""
+    owner = Path(partial).name.rsplit(".", 2)[-2].split("-")[0] if Path(partial).name.endswith(".partial") else ""
+    return int(owner) if owner.isdigit() else None
+
+
 class McapLogger:
     """Observer that writes the run to an MCAP file: foxglove-sdk's writer, zstd level 1 (the
     fastest), single-threaded so that the same run gives the same bytes.

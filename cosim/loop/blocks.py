@@ -22,6 +22,7 @@ from cosim.master.execution import Connection, Execution
 
 PLANT_INPUTS = {"u1": "m/s", "u2": "rad", "p_ext": "1"}
 PLANT_OUTPUTS = {"x": "m", "y": "m", "x_meas": "m", "y_meas": "m", "p": "1"}
+PLANT_PARAMETERS = ("x0", "y0", "p_amplitude", "p_hold", "p_seed", "noise_std", "noise_seed")
 PLANT_DEFAULTS = {"u1": 0.0, "u2": 0.0, "p_ext": 0.0}  # u1, u2: before a controller has spoken (jacobi)
 POSITION_BOUND_M = 1e6  # a car farther than this from the origin has diverged: the run stops
 
@@ -38,9 +39,11 @@ def connections(tracker) -> list[str]:
 
 
 def plant_parameters(scenario: Scenario) -> dict:
+    """The plant FMU's parameters (PLANT_PARAMETERS) from the scenario."""
     x0, y0 = scenario.start_position()
-    return {"x0": x0, "y0": y0, "p_amplitude": scenario.disturbance.amplitude, "p_hold": scenario.disturbance.hold_s,
-            "p_seed": scenario.disturbance.seed, "noise_std": scenario.noise.std_m, "noise_seed": scenario.noise.seed}
+    disturbance, noise = scenario.disturbance, scenario.noise
+    return dict(zip(PLANT_PARAMETERS, (x0, y0, disturbance.amplitude, disturbance.hold_s, disturbance.seed,
+                                       noise.std_m, noise.seed)))
 
 
 def controller_blocks(scenario: Scenario) -> list:

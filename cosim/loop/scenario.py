@@ -421,6 +421,10 @@ def to_dict(scenario: Scenario) -> dict:
 
 
 def bundled_scenarios() -> dict[str, Path]:
-    """The scenarios shipped with the package, by name."""
-    folder = importlib.resources.files("cosim.scenarios")
+    """The scenarios shipped with the package, by name: the installed package maps scenarios/
+    to cosim.scenarios; in a source tree (python -m cosim.cli from a clone) they are its scenarios/."""
+    try:
+        folder = importlib.resources.files("cosim.scenarios")
+    except ModuleNotFoundError:
+        folder = Path(__file__).resolve().parents[2] / "scenarios"
     return {Path(p.name).stem: Path(str(p)) for p in folder.iterdir() if p.name.endswith(".toml")}

@@ -1,0 +1,140 @@
+"""`cosim campaign`: Monte Carlo runs of a scenario."""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+from pathlib import Path
+
+from cosim.cli import EXIT_CODES, add_command
+from cosim.cli.checks import check_plant_fmu, load_scenario, out_folder
+from cosim.cli.runs import FMU_HELP, RUNS, progress
+from cosim.errors import FmuError, ScenarioError, UsageError
+from cosim.master.execution import ExecutionError
+
+OUTPUTS = ("runs.csv", "summary.json")  # a campaign's files in its folder, beside logs/run-NNNNN.mcap
+
+
+def _earlier_outputs(out: Path) -> list[Path]:
+    """What an earlier campaign wrote into the folder."""
+    found = [out / name for name in OUTPUTS if (out / name).exists()]
+    return found + sorted((out / "logs").glob("run-*.mcap")) if (out / "logs").is_dir() else found
+
+
+def _prepare(out: Path, overwrite: bool) -> None:
+    """The folder for this campaign: refused if it holds another campaign's output, unless
+    --overwrite, which removes what that campaign wrote (and nothing else)."""
+    earlier = _earlier_outputs(out)
+    if earlier and not overwrite:
+        raise UsageError(f"--out {out}: holds the output of another campaign ({earlier[0].name}, ...); "
+                         "give another folder, or --overwrite to replace it")
+    for path in earlier:
+        path.unlink()
+
+
+def _metres(value) -> str:
+    return "-" if value is None else f"{value:.3f} m"  # None: no obstacle in any run
+
+
+def command_campaign(args) -> int:
+    from cosim.campaigns import campaign
+
+    if args.runs < 1:
+        raise UsageError(f"--runs {args.runs}: must be at least 1")
+    if args.workers < 1:
+        raise UsageError(f"--workers {args.workers}: must be at least 1")
+    if args.keep_worst < 0:
+        raise UsageError(f"--keep-worst {args.keep_worst}: must be 0 or more")
+    try:
+        varies = [campaign.Vary.parse(v) for v in args.vary or ()]
+    except ValueError as error:
+        raise UsageError(str(error)) from None
+    fmi = check_plant_fmu("--fmu", args.fmu, None) if args.fmu is not None else None
+    path, base, text = load_scenario(args.scenario, fmi)
+    campaign.check_varies(base, varies)  # a bad --vary key or range fails here, in one line
+    out = out_folder("--out", args.out or RUNS / f"campaign-{base.name}")
+    _prepare(out, args.overwrite)
+    if args.dask:
+        from cosim.errors import require
+
+        require("dask.distributed", "dask", "--dask")
+    from tqdm import tqdm
+
+    from cosim.loop.run import run
+    from fmu_plant.build import cached_fmu
+
+    fmu = args.fmu or cached_fmu(base.simulation.fmi_version, log=progress)
+    task_list = campaign.tasks(base, args.runs, args.seed, varies, fmu)
+    started = time.perf_counter()
+    try:
+        with tqdm(total=args.runs, unit="run", desc=base.name, file=sys.stderr, disable=args.quiet) as bar:
+            if args.dask:
+                results, workers = campaign.run_dask(task_list, args.dask, args.workers, bar.update)
+            else:
+                results, workers = campaign.run_local(task_list, args.workers, bar.update), args.workers
+    finally:
+        campaign.release()  # the runs made in this process: their FMU instances and extracted files
+    elapsed = time.perf_counter() - started
+    out.mkdir(parents=True, exist_ok=True)
+    rows, micros = [r for r, _ in results], [m for _, m in results]
+    campaign.write_table(rows, out / "runs.csv")
+    kept = campaign.worst_runs(rows, args.keep_worst)
+    logs = []
+    for index in kept:  # again, with full logging; a run that fails keeps its log with the error
+        try:
+            scenario, _ = campaign.run_scenario(base, args.seed, index, varies)
+        except ScenarioError:
+            continue  # its drawn values are invalid: nothing to run, the row says why
+        log = out / "logs" / f"run-{index:05d}.mcap"
+        try:
+            run(scenario, text, log, fmu=fmu)
+        except (ExecutionError, FmuError):
+            pass  # the log is finished, with its `error` record
+        logs.append(f"logs/{log.name}")
+    data = {"scenario": base.name, "seed": args.seed, "vary": [dataclasses.asdict(v) for v in varies],
+            **campaign.summary(rows, micros), "wall_s": round(elapsed, 3), "runs_per_s": round(args.runs / elapsed, 2),
+            "workers": workers, "engine": f"dask {args.dask}" if args.dask else "local processes",
+            "kept_logs": logs}
+    campaign.write_summary(data, out / "summary.json")
+    print(f"{base.name}: {args.runs} runs in {elapsed:.1f} s ({args.runs / elapsed:.1f} runs/s, "
+          f"{data['engine']}, {workers} worker(s))")
+    print(f"  success rate {data['success_rate']:.1%} ({data['collisions']} collisions, {data['failed']} failed runs); "
+          f"worst clearance {_metres(data['worst_clearance_m'])}, p5 {_metres(data['p5_clearance_m'])}")
+    if data["median_rms_error_m"] is not None:
+        print(f"  RMS error median {data['median_rms_error_m']:.3f} m, p95 {data['p95_rms_error_m']:.3f} m; "
+              f"controllers {data['ctrl_median_us']:.1f} us/step (median)")
+    print(f"  table {out / 'runs.csv'}, summary {out / 'summary.json'}, {len(logs)} logs kept in {out / 'logs'}")
+    for r in rows:
+        if r["error"]:
+            print(f"cosim: run {r['run']} failed: {r['error']}", file=sys.stderr)
+    return 1 if data["failed"] else 0
+
+
+def add_commands(commands) -> None:
+    from cosim.campaigns.campaign import vary_keys
+
+    campaign = add_command(
+        commands, "campaign", "Monte Carlo runs of a scenario over seeds and value ranges",
+        "Run i draws its disturbance and noise seeds and its --vary values from (campaign seed, i) alone, so the "
+        "table is the same with any number of workers, locally or on Dask. DIR/runs.csv holds one row of metrics "
+        "per run, DIR/summary.json the summary; the failed and the worst runs are run again with full logs into "
+        "DIR/logs/ (docs/campaigns.md).",
+        "cosim campaign mfpc_perturbed --runs 1000 --workers 2 --vary obstacles.0.radius_m=0.5:1.5",
+        EXIT_CODES["campaign"], command_campaign)
+    campaign.add_argument("scenario", metavar="SCENARIO", help="scenario file or bundled name")
+    campaign.add_argument("--runs", type=int, default=100, metavar="N", help="number of runs (default 100)")
+    campaign.add_argument("--vary", action="append", metavar="KEY=LO:HI",
+                          help="draw a scenario value uniformly in [LO, HI] (repeatable); KEY is one of: "
+                               + ", ".join(vary_keys()))
+    campaign.add_argument("--workers", type=int, default=1, metavar="N",
+                          help="local worker processes, or Dask workers (default 1)")
+    campaign.add_argument("--dask", metavar="ADDRESS", help="run on the Dask scheduler at ADDRESS, or 'local'")
+    campaign.add_argument("--seed", type=int, default=0, metavar="S", help="campaign seed (default 0)")
+    campaign.add_argument("--keep-worst", type=int, default=3, metavar="N", help="logs kept for the N worst runs "
+                                                                                 "(default 3)")
+    campaign.add_argument("-o", "--out", type=Path, metavar="DIR", help="folder (default: runs/campaign-<scenario>)")
+    campaign.add_argument("--overwrite", action="store_true",
+                          help="replace the output of an earlier campaign in the folder (refused without it)")
+    campaign.add_argument("--fmu", type=Path, metavar="FILE", help=FMU_HELP)
+    campaign.add_argument("--quiet", action="store_true", help="no progress bar")

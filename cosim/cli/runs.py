@@ -1,0 +1,221 @@
+"""`cosim run`, `cosim fmu`, `cosim export`: what runs or builds."""
+
+from __future__ import annotations
+
+import ipaddress
+import sys
+from pathlib import Path
+
+from cosim.cli import EXIT_CODES, add_command
+from cosim.cli.checks import (
+    check_plant_fmu,
+    leftover_partials,
+    load_scenario,
+    out_file,
+    out_folder,
+)
+from cosim.cli.table import Table, result, row, timing
+from cosim.errors import UsageError
+from fmu_plant.build import DEFAULT_OUT
+
+DEFAULT_SCENARIO = "heol_track"
+RUNS = Path("runs")
+FMU_HELP = "use this plant FMU instead of the one built from the sources"
+
+
+def progress(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
+
+
+def figures_folder(log: Path) -> Path:
+    """Where the figures of a log go by default: beside it, in figures/<log name>/."""
+    return log.parent / "figures" / log.stem
+
+
+def _loopback(host: str) -> bool:
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def _note_leftovers(log: Path) -> None:
+    for partial in leftover_partials(log):
+        progress(f"note: an earlier run that was killed left {partial}; `cosim recover {partial} RECOVERED.mcap` "
+                 "turns it into a log (or delete it)")
+
+
+# -- cosim run --------------------------------------------------------------------------------
+
+
+def _plan(args) -> list[tuple]:
+    """Every run of the command, checked: (scenario, text, log path, figures folder or None)."""
+    fmi = args.fmi
+    if args.fmu is not None:
+        fmi = check_plant_fmu("--fmu", args.fmu, args.fmi)  # the FMU's own version wins: the row says it
+    if args.all:
+        if args.scenario is not None or args.out is not None:
+            raise UsageError("--all runs every bundled scenario: give no SCENARIO and no --out")
+        from cosim.loop.scenario import bundled_scenarios
+
+        names = sorted(bundled_scenarios())
+    else:
+        names = [args.scenario or DEFAULT_SCENARIO]
+    plans = []
+    for name in names:
+        path, scenario, text = load_scenario(name, fmi, args.schedule)
+        log = out_file("--out", args.out or RUNS / f"{scenario.name}.mcap", inputs=(path, args.fmu))
+        figures = None
+        if args.plots:
+            figures = out_folder("--plots-dir", args.plots_dir / scenario.name) if args.plots_dir else \
+                out_folder("--plots", figures_folder(log))
+        plans.append((scenario, text, log, figures))
+    return plans
+
+
+def command_run(args) -> int:
+    if args.scenario is not None and args.scenario.endswith(".ssp"):
+        return _run_ssp(args)
+    if args.locals:
+        raise UsageError("--locals goes with an SSP system (cosim run SYSTEM.ssp)")
+    if args.plots_dir is not None and not args.plots:
+        raise UsageError("--plots-dir goes with --plots")
+    if args.live and not 0 <= args.live_port <= 65535:
+        raise UsageError(f"--live-port {args.live_port}: must be a port number, 0 to 65535")
+    plans = _plan(args)
+    from cosim.analysis.metrics import compute
+    from cosim.loop.run import run
+
+    if args.live and not _loopback(args.live_host):
+        progress(f"warning: --live-host {args.live_host} is not a loopback address: anyone who reaches it "
+                 "can watch the run (the server checks no origin and no password)")
+    table = Table(args.format, args.wide, [plan[0].name for plan in plans], timing=True)
+    table.header()
+    for scenario, text, log_path, figures in plans:
+        _note_leftovers(log_path)
+        live = (args.live_host, args.live_port) if args.live else None
+        done = run(scenario, text, log_path, fmu=args.fmu, progress=progress, live=live)
+        if figures is not None:
+            from cosim.analysis.plots import write_figures
+
+            write_figures(done.log, figures)
+        progress(f"{scenario.name}: log {done.log_path}" + (f", figures {figures}" if figures is not None else ""))
+        metrics = compute(done.log).as_dict()
+        table.add(row(scenario.name, scenario.simulation.fmi_version, metrics, result(metrics, False, False),
+                      str(done.log_path), timing(done.controller_ns)))
+    table.end()
+    return 0
+
+
+def _run_ssp(args) -> int:
+    """cosim run SYSTEM.ssp: any SSP system of co-simulation FMUs, logged to MCAP."""
+    path = Path(args.scenario)
+    given = [option for option, used in (("--all", args.all), ("--fmi", args.fmi is not None),
+                                         ("--fmu", args.fmu is not None), ("--live", args.live), ("--plots", args.plots),
+                                         ("--plots-dir", args.plots_dir is not None), ("--wide", args.wide),
+                                         ("--csv", args.format == "csv"), ("--json", args.format == "json")) if used]
+    if given:
+        raise UsageError(f"{given[0]} goes with a scenario, not with an SSP system ({path.name})")
+    out = out_file("--out", args.out or RUNS / f"{path.stem}.mcap", inputs=(path,))
+    from cosim.ssp.run import run_ssp
+
+    _note_leftovers(out)
+    done = run_ssp(path, out, schedule=args.schedule or "gauss-seidel", locals=args.locals)
+    print(f"{path.name}: {done.n_steps} steps in {done.loop_s:.2f} s  {done.log_path}")
+    return 0
+
+
+# -- cosim fmu, cosim export ---------------------------------------------------------------
+
+
+def _print_variables(path: Path) -> None:
+    from fmpy import read_model_description
+
+    md = read_model_description(str(path))
+    print(f"{path}  (FMI {md.fmiVersion}, {md.coSimulation.modelIdentifier})")
+    print(f"  {'name':<12} {'causality':<11} {'unit':<5} {'start':>6}  description")
+    for v in md.modelVariables:
+        start = "" if v.start is None else v.start
+        print(f"  {v.name:<12} {v.causality:<11} {v.unit or '':<5} {start:>6}  {v.description or ''}")
+
+
+def command_fmu(args) -> int:
+    from fmu_plant.build import build_fmus
+
+    for path in build_fmus(out_folder("--out", args.out)).values():
+        _print_variables(path)
+    return 0
+
+
+def command_export(args) -> int:
+    from cosim.errors import require
+
+    out = out_folder("--out", args.out)
+    path, scenario, text = load_scenario(args.scenario)
+    for package in ("pythonfmu", "pythonfmu3"):
+        require(f"{package}.builder", "export", "`cosim export` (the controller FMUs)")
+    from cosim.export.closed_loop import export
+
+    for kind, written in export(scenario, text, out, progress=progress).items():
+        print(f"{kind:<16} {written}")
+    return 0
+
+
+# -- the parsers -----------------------------------------------------------------------------
+
+
+def add_commands(commands) -> None:
+    run = add_command(
+        commands, "run", "run a scenario, or an SSP system of FMUs, and write its MCAP log",
+        "SCENARIO is a TOML file or the name of a bundled scenario; the plant FMU is built from its sources on "
+        "first use. Each run prints one row of metrics (docs/metrics.md says what each column means) and writes "
+        "its log, which Foxglove opens (docs/foxglove.md). With SYSTEM.ssp it runs any SSP 1.0 archive of "
+        "co-simulation FMUs at its default experiment, one log channel per component.",
+        "cosim run heol_nominal --plots        # runs/heol_nominal.mcap and its figures",
+        EXIT_CODES["run"], command_run)
+    run.add_argument("scenario", nargs="?", metavar="SCENARIO|SYSTEM.ssp",
+                     help=f"scenario file or bundled name (default: {DEFAULT_SCENARIO}), or an SSP archive")
+    run.add_argument("--all", action="store_true", help="run every bundled scenario")
+    run.add_argument("--fmi", type=int, choices=(2, 3), help="FMI version of the plant FMU (default: the scenario's)")
+    run.add_argument("--schedule", choices=("gauss-seidel", "jacobi"),
+                     help="the master's schedule (default: the scenario's, gauss-seidel unless it says)")
+    run.add_argument("-o", "--out", type=Path, metavar="FILE", help="log file (default: runs/<scenario>.mcap)")
+    run.add_argument("--fmu", type=Path, metavar="FILE", help=FMU_HELP)
+    run.add_argument("--plots", action="store_true", help="also write the paper's figures, beside the log in "
+                                                          "figures/<log name>/")
+    run.add_argument("--plots-dir", type=Path, metavar="DIR", help="with --plots: into DIR/<scenario>/ instead")
+    run.add_argument("--live", action="store_true",
+                     help="stream the run to Foxglove over WebSocket, paced to real time (default: nothing listens)")
+    run.add_argument("--live-host", default="127.0.0.1", metavar="HOST", help="address of the live server (default "
+                                                                              "127.0.0.1)")
+    run.add_argument("--live-port", type=int, default=8765, metavar="PORT", help="port of the live server (default 8765)")
+    run.add_argument("--locals", action="store_true", help="SSP systems: log every local variable of every FMU too")
+    _table_options(run)
+
+    fmu = add_command(
+        commands, "fmu", "build the plant FMUs (FMI 2.0 and 3.0) and print their variables",
+        "Both FMUs carry their C sources, so that `fmpy compile` rebuilds them on other platforms "
+        "(docs/plant-fmu.md).",
+        "cosim fmu --out build/fmu", EXIT_CODES["write"], command_fmu)
+    fmu.add_argument("-o", "--out", type=Path, default=DEFAULT_OUT, metavar="DIR",
+                     help=f"folder to write into (default: {DEFAULT_OUT})")
+
+    export = add_command(
+        commands, "export", "write a scenario's controller FMUs and its closed loop as an SSP archive",
+        "The controller FMUs (FMI 2.0 and 3.0) hold the scenario's sensor, planner and tracker; the SSP archive "
+        "holds them with the plant FMU, connected, for libcosim, OMSimulator or Ecos (docs/toolchains.md). "
+        "Needs the `export` extra.",
+        "cosim export heol_nominal --out export/", EXIT_CODES["write"], command_export)
+    export.add_argument("scenario", metavar="SCENARIO", help="scenario file or bundled name")
+    export.add_argument("-o", "--out", type=Path, required=True, metavar="DIR", help="folder to write into")
+
+
+def _table_options(command) -> None:
+    command.add_argument("--wide", action="store_true", help="every column of the table (default: those that fit 100 "
+                                                             "columns)")
+    forms = command.add_mutually_exclusive_group()
+    forms.add_argument("--csv", dest="format", action="store_const", const="csv", default="text",
+                       help="the table as CSV, every column under its machine name")
+    forms.add_argument("--json", dest="format", action="store_const", const="json", help="the table as JSON")
