@@ -130,7 +130,9 @@ def polygon_distance(p: Point, polygon: list[Point]) -> float:
 
 
 def polyline_length(path: list[Point]) -> float:
-    return sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(path, path[1:]))
+    """The length, summed in order from the first segment (as cumulative_lengths; the built-in
+    sum compensates its rounding from Python 3.12 on)."""
+    return cumulative_lengths(path)[-1]
 
 
 def bypass_chains(a: Point, b: Point, zone: list[Point]) -> tuple[list[Point], list[Point]]:

@@ -171,9 +171,15 @@ class Planner:
         return float(times[first]), float(times[last])
 
     def _reference_length(self, r_a: float, r_b: float) -> float:
-        times = np.linspace(r_a, r_b, max(2, round((r_b - r_a) / self.ts) + 1))
+        """The length of the reference from r_a to r_b: the polyline through n evenly spaced
+        reference times, both ends included (numpy's linspace, written out:
+        r_i = r_a + i (r_b - r_a) / (n - 1), the last r_b), summed in order (a running sum,
+        not numpy's pairwise sum; np.hypot is the C library's hypot)."""
+        n = max(2, round((r_b - r_a) / self.ts) + 1)
+        times = r_a + (r_b - r_a) / (n - 1) * np.arange(n)
+        times[-1] = r_b
         x, y = self.reference.positions(times)
-        return float(np.sum(np.hypot(np.diff(x), np.diff(y))))
+        return float(np.cumsum(np.hypot(np.diff(x), np.diff(y)))[-1])
 
     def _plan(self, t: float, position, r_from: float | None = None, start_point=None) -> None:
         """Plan a bypass of the first detected zone that the reference crosses ahead of r_from
@@ -369,6 +375,8 @@ class Planner:
         """Whether the car, while tracking, is deep in a danger zone (closer to an obstacle than
         half the margin, so that noise on a zone's edge does not count): that obstacle is no
         longer handled."""
+        if not self.obstacles:
+            return False
         pushed = {i for i, obstacle in self.obstacles.items() if obstacle.distance(position) < 0.5 * self.margin}
         self.handled -= pushed
         return bool(pushed)

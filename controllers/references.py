@@ -1,7 +1,10 @@
 """Reference trajectories t -> (x_ref, y_ref, dx_ref/dt, dy_ref/dt) (docs/algorithms.md section 7).
 
 Each is defined for every t (before 0 and after its end too); `positions` evaluates many times
-at once, for searches along the reference."""
+at once, for searches along the reference, element by element as the call does: the sine is
+the C library's (math.sin per element, not numpy's vectorised sine, whose last bit may differ),
+and powers are products, so that the C model of the controllers (controllers/c/references.c)
+computes the same bits."""
 
 from __future__ import annotations
 
@@ -28,7 +31,9 @@ class Sinusoid:
                 self.speed_m_per_s, self.amplitude_m * w * math.cos(w * t))
 
     def positions(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return self.speed_m_per_s * t, self.amplitude_m * np.sin(2.0 * math.pi / self.period_s * t)
+        w = 2.0 * math.pi / self.period_s
+        sine = np.fromiter(map(math.sin, (w * t).tolist()), dtype=float, count=len(t))
+        return self.speed_m_per_s * t, self.amplitude_m * sine
 
 
 @dataclass(frozen=True)
@@ -57,11 +62,11 @@ class LaneChange:
         s = min(max(t / self.duration_s, 0.0), 1.0)
         inside = 0.0 < t / self.duration_s < 1.0
         dy = self.height_m * 6.0 * s * (1.0 - s) / self.duration_s if inside else 0.0
-        return self.speed_m_per_s * t, self.height_m * (3.0 * s**2 - 2.0 * s**3), self.speed_m_per_s, dy
+        return self.speed_m_per_s * t, self.height_m * (3.0 * (s * s) - 2.0 * (s * s * s)), self.speed_m_per_s, dy
 
     def positions(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         s = np.clip(t / self.duration_s, 0.0, 1.0)
-        return self.speed_m_per_s * t, self.height_m * (3.0 * s**2 - 2.0 * s**3)
+        return self.speed_m_per_s * t, self.height_m * (3.0 * (s * s) - 2.0 * (s * s * s))
 
 
 REFERENCES = {"R1": Sinusoid, "line": Line, "lane_change": LaneChange}

@@ -17,4 +17,4 @@ def synchronise(reference, position, r_low: float, r_high: float, resolution_s: 
     n = max(1, round((r_high - r_low) / resolution_s))
     times = r_low + (r_high - r_low) * np.arange(n + 1) / n
     x, y = reference.positions(times)
-    return float(times[np.argmin((x - position[0]) ** 2 + (y - position[1]) ** 2)])
+    return float(times[np.argmin(np.square(x - position[0]) + np.square(y - position[1]))])
