@@ -4,6 +4,10 @@ Points are (x, y) tuples in metres. A danger zone is the obstacle grown by the s
 a circle of radius R + m, or a convex polygon offset by m with rounded corners. For the bypass
 each zone is replaced by a convex polygon that CONTAINS it (arcs are circumscribed), so that a
 path outside the polygon is outside the zone.
+
+A length is sqrt(dx^2 + dy^2) written out, here and in every controller, rather than
+math.hypot, whose algorithm (and last bit) changed between Python versions: plain IEEE
+operations give the same bits in any Python and in the C model (controllers/c/).
 """
 
 from __future__ import annotations
@@ -29,7 +33,8 @@ class Circle:
 
     def distance(self, p: Point) -> float:
         """Signed distance from p to the boundary (negative inside)."""
-        return math.hypot(p[0] - self.center_m[0], p[1] - self.center_m[1]) - self.radius_m
+        dx, dy = p[0] - self.center_m[0], p[1] - self.center_m[1]
+        return math.sqrt(dx * dx + dy * dy) - self.radius_m
 
     def zone_polygon(self, margin: float) -> list[Point]:
         """A convex polygon containing the circle of radius R + margin (counter-clockwise)."""
@@ -100,7 +105,8 @@ def _segment_distance(p: Point, a: Point, b: Point) -> float:
     ex, ey = b[0] - a[0], b[1] - a[1]
     length2 = ex * ex + ey * ey
     s = 0.0 if length2 == 0.0 else max(0.0, min(1.0, ((p[0] - a[0]) * ex + (p[1] - a[1]) * ey) / length2))
-    return math.hypot(p[0] - a[0] - s * ex, p[1] - a[1] - s * ey)
+    dx, dy = p[0] - a[0] - s * ex, p[1] - a[1] - s * ey
+    return math.sqrt(dx * dx + dy * dy)
 
 
 def _cross(o: Point, a: Point, b: Point) -> float:
@@ -188,7 +194,8 @@ def point_at(path: list[Point], cumulative: list[float], s: float) -> tuple[Poin
 def cumulative_lengths(path: list[Point]) -> list[float]:
     lengths = [0.0]
     for a, b in zip(path, path[1:]):
-        lengths.append(lengths[-1] + math.hypot(b[0] - a[0], b[1] - a[1]))
+        dx, dy = b[0] - a[0], b[1] - a[1]
+        lengths.append(lengths[-1] + math.sqrt(dx * dx + dy * dy))
     return lengths
 
 
@@ -213,12 +220,13 @@ def escape_point(p: Point, zone: list[Point], clearance: float = 0.02) -> Point:
     for i in range(n):
         a, b = zone[i], zone[(i + 1) % n]
         ex, ey = b[0] - a[0], b[1] - a[1]
-        length = math.hypot(ex, ey)
+        length = math.sqrt(ex * ex + ey * ey)
         if length == 0.0:
             continue
         s = max(0.0, min(length, ((p[0] - a[0]) * ex + (p[1] - a[1]) * ey) / length))
         foot = (a[0] + s * ex / length, a[1] + s * ey / length)
-        d = math.hypot(p[0] - foot[0], p[1] - foot[1])
+        dx, dy = p[0] - foot[0], p[1] - foot[1]
+        d = math.sqrt(dx * dx + dy * dy)
         if best is None or d < best[0]:
             best = (d, foot, (ey / length, -ex / length))  # outward normal of a CCW edge
     _, foot, normal = best
@@ -261,7 +269,7 @@ def collinear_free(points: list[Point], tolerance: float = 1e-4) -> list[Point]:
     for i in range(1, len(points) - 1):
         a, p, b = kept[-1], points[i], points[i + 1]
         ex, ey = b[0] - a[0], b[1] - a[1]
-        length = math.hypot(ex, ey)
+        length = math.sqrt(ex * ex + ey * ey)
         if length == 0.0 or abs(ex * (p[1] - a[1]) - ey * (p[0] - a[0])) / length > tolerance:
             kept.append(p)
     kept.append(points[-1])

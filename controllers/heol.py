@@ -17,7 +17,7 @@ class HeolTracker:
     dy/dt = nu2. On Dz = z - z_ref the homeostat is d(Dx)/dt = F_x + Dnu1 (same for y), and
 
         Dnu1 = -(Fhat_x + K_x Dx),      Dnu2 = -(Fhat_y + K_y Dy),
-        u1 = hypot(nu1, nu2),           u2 = atan2(nu2, nu1),
+        u1 = sqrt(nu1^2 + nu2^2),       u2 = atan2(nu2, nu1),
 
     with Fhat_x, Fhat_y from the algebraic estimator (alpha = 1) on (Dx, Dnu1) and (Dy, Dnu2).
     (The paper's Fhat_y repeats Dx and Du1, a typo: it uses Dy and Dnu2 here.)
@@ -40,4 +40,4 @@ class HeolTracker:
         self.estimator.apply((dnu1, dnu2))
         nu1 = inputs["vx_ref"] + dnu1
         nu2 = inputs["vy_ref"] + dnu2
-        return {"u1": math.hypot(nu1, nu2), "u2": math.atan2(nu2, nu1), "Fhat_x": fhat_x, "Fhat_y": fhat_y}
+        return {"u1": math.sqrt(nu1 * nu1 + nu2 * nu2), "u2": math.atan2(nu2, nu1), "Fhat_x": fhat_x, "Fhat_y": fhat_y}

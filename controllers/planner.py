@@ -121,7 +121,8 @@ class Planner:
         self.tau = synchronise(self.reference, position, r_low, r_high, self.ts) - t
         x, y, vx, vy = self.reference(t + self.tau)
         offset = (position[0] - x, position[1] - y)
-        duration = 1.5 * math.hypot(*offset) / max(math.hypot(vx, vy), 1e-6)
+        distance = math.sqrt(offset[0] * offset[0] + offset[1] * offset[1])
+        duration = 1.5 * distance / max(math.sqrt(vx * vx + vy * vy), 1e-6)
         self.junction = Junction(t, duration, offset) if duration > self.ts else None
 
     def _active_reference(self, t: float) -> tuple[float, float, float, float, bool]:
@@ -174,12 +175,13 @@ class Planner:
         """The length of the reference from r_a to r_b: the polyline through n evenly spaced
         reference times, both ends included (numpy's linspace, written out:
         r_i = r_a + i (r_b - r_a) / (n - 1), the last r_b), summed in order (a running sum,
-        not numpy's pairwise sum; np.hypot is the C library's hypot)."""
+        not numpy's pairwise sum)."""
         n = max(2, round((r_b - r_a) / self.ts) + 1)
         times = r_a + (r_b - r_a) / (n - 1) * np.arange(n)
         times[-1] = r_b
         x, y = self.reference.positions(times)
-        return float(np.cumsum(np.hypot(np.diff(x), np.diff(y)))[-1])
+        dx, dy = np.diff(x), np.diff(y)
+        return float(np.cumsum(np.sqrt(dx * dx + dy * dy))[-1])
 
     def _plan(self, t: float, position, r_from: float | None = None, start_point=None) -> None:
         """Plan a bypass of the first detected zone that the reference crosses ahead of r_from
@@ -334,12 +336,12 @@ class Planner:
 
     def _speed(self, r: float) -> float:
         _, _, vx, vy = self.reference(r)
-        return math.hypot(vx, vy)
+        return math.sqrt(vx * vx + vy * vy)
 
     # -- the block ------------------------------------------------------------------------
 
     def _output(self, x, y, vx, vy, mode, obstacle) -> dict:
-        return {"x_ref": x, "y_ref": y, "vx_ref": vx, "vy_ref": vy, "u1_ref": math.hypot(vx, vy),
+        return {"x_ref": x, "y_ref": y, "vx_ref": vx, "vy_ref": vy, "u1_ref": math.sqrt(vx * vx + vy * vy),
                 "u2_ref": math.atan2(vy, vx), "tau": self.tau, "mode": mode, "obstacle": obstacle,
                 "path": self.bypass.path_json if self.bypass is not None else "[]"}
 
@@ -347,7 +349,8 @@ class Planner:
         position = (inputs["x_meas"], inputs["y_meas"])
         if k == 0 and self.sync_enabled:
             x, y, _, _ = self.reference(t)
-            if math.hypot(position[0] - x, position[1] - y) > self.sync_threshold:
+            dx, dy = position[0] - x, position[1] - y
+            if math.sqrt(dx * dx + dy * dy) > self.sync_threshold:
                 self._synchronise(t, position, t, t + self.sync_window)
         if inputs["detected"] != self._detected:
             self._detected = inputs["detected"]
@@ -404,6 +407,7 @@ class Planner:
         self.bypass = None
         self.tau = bypass.t_b - t
         b = bypass.path[-1]
-        if math.hypot(position[0] - b[0], position[1] - b[1]) > self.sync_threshold:
+        dx, dy = position[0] - b[0], position[1] - b[1]
+        if math.sqrt(dx * dx + dy * dy) > self.sync_threshold:
             self._synchronise(t, position, bypass.r_low, bypass.t_b + self.sync_window)
         self._plan(t, position)

@@ -28,4 +28,4 @@ class PurePursuit:
     def step(self, k: int, t: float, inputs) -> dict[str, float]:
         dx = inputs["x_ref"] + self.lookahead * inputs["vx_ref"] - inputs["x_meas"]
         dy = inputs["y_ref"] + self.lookahead * inputs["vy_ref"] - inputs["y_meas"]
-        return {"u1": math.hypot(dx, dy) / self.lookahead, "u2": math.atan2(dy, dx)}
+        return {"u1": math.sqrt(dx * dx + dy * dy) / self.lookahead, "u2": math.atan2(dy, dx)}
