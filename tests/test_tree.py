@@ -49,7 +49,7 @@ def test_the_check_finds_a_dangling_reference(tmp_path):
     assert list(_references(page)) == ["ALGORITHMS.md", "docs/nothing.md", "../shared/DESIGN.md"]
 
 
-LAYERS = ["errors", "master", "fmi", "log", "ssp", "loop", "export", "analysis", "campaigns", "cli"]  # bottom up
+LAYERS = ["errors", "master", "fmi", "log", "native", "ssp", "loop", "export", "analysis", "campaigns", "cli"]  # bottom up
 
 
 def test_imports_point_down_the_layers():
