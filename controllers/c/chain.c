@@ -77,13 +77,18 @@ static void layout_of(const ControllersConfig *config, Layout *l) {
     l->memory_end = at;
 }
 
+static void normalise(ControllersConfig *config);
+
 size_t controllers_memory_size(const ControllersConfig *config) {
     char message[CONTROLLERS_MESSAGE_LENGTH];
+    ControllersConfig normal;
     Layout l;
     if (controllers_config_check(config, message)) {
         return 0;
     }
-    layout_of(config, &l);
+    normal = *config;
+    normalise(&normal);
+    layout_of(&normal, &l);
     return l.memory_end;
 }
 
@@ -124,13 +129,16 @@ Controllers *controllers_init(void *memory, size_t memory_size, const Controller
         fail(message, "controllers_init: the memory must be 8-byte aligned");
         return NULL;
     }
-    layout_of(config, &l);
+    l.memory_end = controllers_memory_size(config);
     if (memory_size < l.memory_end) {
         fail(message, "controllers_init: %lu bytes of memory given, %lu needed",
              (unsigned long)memory_size, (unsigned long)l.memory_end);
         return NULL;
     }
     memset(memory, 0, l.memory_end);
+    c->config = *config;
+    normalise(&c->config);
+    layout_of(&c->config, &l);
     memcpy(c->magic, MAGIC, sizeof(MAGIC));
     c->format_version = FORMAT_VERSION;
     c->byte_order = BYTE_ORDER_MARK;
@@ -138,8 +146,6 @@ Controllers *controllers_init(void *memory, size_t memory_size, const Controller
     c->state_size = l.state_end;
     c->memory_size = l.memory_end;
     c->memory_capacity = memory_size;
-    c->config = *config;
-    normalise(&c->config);
     sensor_init(&c->sensor, &c->config, (char *)(base + l.report), l.report_capacity);
     planner_init(&c->planner, &c->config, base + l.planner_state, base + l.work);
     c->tracker.kind = c->config.controller.kind;
@@ -269,7 +275,7 @@ static int check_state(const void *state, size_t size, char *message) {
         h->planner.path_json !=
             h->planner.cumulative + round_up((size_t)l.planner.path_capacity * sizeof(double)) ||
         h->planner.work != l.work - offsetof(Controllers, planner) ||
-        memcmp(&h->planner.sizes, &l.planner, sizeof(l.planner)) != 0 ||
+        memcmp(&h->planner.settings.sizes, &l.planner, sizeof(l.planner)) != 0 ||
         h->tracker.kind != h->config.controller.kind) {
         return fail(message, "state: its buffers are not where its config puts them");
     }

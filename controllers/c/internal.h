@@ -76,8 +76,11 @@ INTERNAL Point reference_position(const ControllersReference *r, double t);
 
 /* ---- synchronisation.c -------------------------------------------------------------- */
 
-INTERNAL double synchronise(const ControllersReference *r, Point position, double r_low,
-                            double r_high, double resolution_s);
+/* The most points of a grid along the reference (synchronisation, reference length). */
+#define SYNCHRONISE_MAX_SAMPLES 1e8
+
+INTERNAL int synchronise(const ControllersReference *r, Point position, double r_low,
+                         double r_high, double resolution_s, double *r_star, char *message);
 
 /* ---- geometry.c --------------------------------------------------------------------- */
 
@@ -251,13 +254,17 @@ typedef struct {
     uint64_t json_capacity; /* bytes of the path's JSON, the NUL included */
 } PlannerSizes;
 
+/* What the planner takes from the config (planner_settings derives it). */
 typedef struct {
-    /* settings */
     ControllersReference reference;
     double ts, margin, lead, horizon, heading_limit, sync_threshold, sync_window;
     int32_t side, has_heading_limit, sync_enabled;
     int32_t unused;
     PlannerSizes sizes;
+} PlannerSettings;
+
+typedef struct {
+    PlannerSettings settings;
     /* state */
     double tau;
     int32_t n_known;                          /* obstacles taken in from the sensor */
@@ -274,6 +281,7 @@ typedef struct {
 } Planner;
 
 INTERNAL void planner_sizes(const ControllersConfig *config, PlannerSizes *sizes);
+INTERNAL void planner_settings(const ControllersConfig *config, PlannerSettings *settings);
 /* Bytes of the bypass's buffers (state) and of the work space (not state). */
 INTERNAL size_t planner_state_bytes(const PlannerSizes *sizes);
 INTERNAL size_t planner_work_bytes(const PlannerSizes *sizes);
@@ -290,7 +298,8 @@ INTERNAL int planner_step(Planner *p, const ControllersConfig *config, const Sen
                           char *message);
 INTERNAL const char *planner_path(const Planner *p);
 INTERNAL size_t planner_path_length(const Planner *p);
-/* 0 when the planner's counters and indices are within its buffers, else 1 with a message. */
+/* 0 when the planner's settings are its config's and its counters and indices are within its
+ * buffers, else 1 with a message. */
 INTERNAL int planner_check(const Planner *p, const ControllersConfig *config, int32_t n_seen,
                            char *message);
 

@@ -78,8 +78,8 @@ static void *take(unsigned char **cursor, size_t bytes) {
 
 static void resolve_work(Work *w, Planner *p, const ControllersConfig *config, char *message) {
     unsigned char *cursor = AT(unsigned char, p, p->work);
-    size_t c = (size_t)p->sizes.cluster_capacity, path = (size_t)p->sizes.path_capacity;
-    size_t h = (size_t)p->sizes.horizon_samples + 1;
+    size_t c = (size_t)p->settings.sizes.cluster_capacity, path = (size_t)p->settings.sizes.path_capacity;
+    size_t h = (size_t)p->settings.sizes.horizon_samples + 1;
     w->p = p;
     w->config = config;
     w->message = message;
@@ -110,28 +110,34 @@ static void resolve_work(Work *w, Planner *p, const ControllersConfig *config, c
 static Point *bypass_path(Planner *p) { return AT(Point, p, p->path); }
 static double *bypass_cumulative(Planner *p) { return AT(double, p, p->cumulative); }
 
+void planner_settings(const ControllersConfig *config, PlannerSettings *s) {
+    const ControllersController *c = &config->controller;
+    memset(s, 0, sizeof(*s));
+    s->reference = config->reference;
+    s->ts = config->simulation.step_s;
+    s->margin = config->avoidance.margin_m;
+    s->lead = config->avoidance.lead_m;
+    s->horizon = HORIZON_S;
+    /* cosim/loop/blocks.py: MFPC passes on the right, with a heading limit (mfpc_path_heading) */
+    s->side = c->kind == CONTROLLERS_MFPC ? SIDE_RIGHT : SIDE_SHORTER;
+    s->has_heading_limit = c->kind == CONTROLLERS_MFPC;
+    s->heading_limit =
+        s->has_heading_limit ? atan(PATH_SLOPE_SHARE * 0.5 * tan(c->u2_limit_rad)) : 0.0;
+    s->sync_enabled = config->synchronisation.enabled;
+    s->sync_threshold = config->synchronisation.threshold_m;
+    s->sync_window = config->synchronisation.window_s;
+    planner_sizes(config, &s->sizes);
+}
+
 void planner_init(Planner *p, const ControllersConfig *config, unsigned char *state,
                   unsigned char *work) {
-    const ControllersController *c = &config->controller;
     memset(p, 0, sizeof(*p));
-    p->reference = config->reference;
-    p->ts = config->simulation.step_s;
-    p->margin = config->avoidance.margin_m;
-    p->lead = config->avoidance.lead_m;
-    p->horizon = HORIZON_S;
-    /* cosim/loop/blocks.py: MFPC passes on the right, with a heading limit (mfpc_path_heading) */
-    p->side = c->kind == CONTROLLERS_MFPC ? SIDE_RIGHT : SIDE_SHORTER;
-    p->has_heading_limit = c->kind == CONTROLLERS_MFPC;
-    p->heading_limit =
-        p->has_heading_limit ? atan(PATH_SLOPE_SHARE * 0.5 * tan(c->u2_limit_rad)) : 0.0;
-    p->sync_enabled = config->synchronisation.enabled;
-    p->sync_threshold = config->synchronisation.threshold_m;
-    p->sync_window = config->synchronisation.window_s;
-    planner_sizes(config, &p->sizes);
+    planner_settings(config, &p->settings);
     p->tau = 0.0;
     p->path = OFFSET(p, state);
-    p->cumulative = p->path + round_up((size_t)p->sizes.path_capacity * sizeof(Point));
-    p->path_json = p->cumulative + round_up((size_t)p->sizes.path_capacity * sizeof(double));
+    p->cumulative = p->path + round_up((size_t)p->settings.sizes.path_capacity * sizeof(Point));
+    p->path_json =
+        p->cumulative + round_up((size_t)p->settings.sizes.path_capacity * sizeof(double));
     p->work = OFFSET(p, work);
     memcpy(AT(char, p, p->path_json), "[]", 3);
 }
@@ -149,13 +155,13 @@ size_t planner_path_length(const Planner *p) {
 static Point position_at(const Planner *p, double r) {
     Point out;
     double vx, vy;
-    reference_at(&p->reference, r, &out.x, &out.y, &vx, &vy);
+    reference_at(&p->settings.reference, r, &out.x, &out.y, &vx, &vy);
     return out;
 }
 
 static double speed_at(const Planner *p, double r) {
     double x, y, vx, vy;
-    reference_at(&p->reference, r, &x, &y, &vx, &vy);
+    reference_at(&p->settings.reference, r, &x, &y, &vx, &vy);
     return sqrt(vx * vx + vy * vy);
 }
 
@@ -169,19 +175,24 @@ static double distance_between(Point a, Point b) {
 /* Shift the reference to the nearest point ahead (section 5), and join the car to it: the
  * junction adds to the shifted reference an offset that starts at the car and fades with the
  * smoothstep sigma(s) = 3 s^2 - 2 s^3 over T_j = 1.5 |offset| / |v_ref|. */
-static void synchronise_reference(Planner *p, double t, Point position, double r_low,
-                                  double r_high) {
-    double x, y, vx, vy, distance, duration;
-    p->tau = synchronise(&p->reference, position, r_low, r_high, p->ts) - t;
-    reference_at(&p->reference, t + p->tau, &x, &y, &vx, &vy);
+static int synchronise_reference(Planner *p, double t, Point position, double r_low,
+                                 double r_high, char *message) {
+    double x, y, vx, vy, distance, duration, r_star;
+    if (synchronise(&p->settings.reference, position, r_low, r_high, p->settings.ts, &r_star,
+                    message)) {
+        return 1;
+    }
+    p->tau = r_star - t;
+    reference_at(&p->settings.reference, t + p->tau, &x, &y, &vx, &vy);
     p->junction.offset_x = position.x - x;
     p->junction.offset_y = position.y - y;
     distance = sqrt(p->junction.offset_x * p->junction.offset_x +
                     p->junction.offset_y * p->junction.offset_y);
     duration = 1.5 * distance / py_max(sqrt(vx * vx + vy * vy), 1e-6);
-    p->has_junction = duration > p->ts;
+    p->has_junction = duration > p->settings.ts;
     p->junction.start_t = t;
     p->junction.duration = duration;
+    return 0;
 }
 
 /* The original reference at t + tau, plus the fading junction offset; whether it is joining:
@@ -190,7 +201,7 @@ static void synchronise_reference(Planner *p, double t, Point position, double r
 static int active_reference(Planner *p, double t, double *x, double *y, double *vx,
                             double *vy) {
     double s, fade, rate;
-    reference_at(&p->reference, t + p->tau, x, y, vx, vy);
+    reference_at(&p->settings.reference, t + p->tau, x, y, vx, vy);
     if (!p->has_junction) {
         return 0;
     }
@@ -218,7 +229,7 @@ static int learn(Work *w, const Sensor *sensor) {
     while (p->n_known < sensor->n_seen) {
         int32_t id = sensor->seen[p->n_known];
         Zone *zone = &p->zones[id];
-        zone->count = zone_polygon(&w->config->obstacle[id], p->margin, zone->points,
+        zone->count = zone_polygon(&w->config->obstacle[id], p->settings.margin, zone->points,
                                    ZONE_CAPACITY, &w->hull_work);
         if (zone->count < 0) {
             return -fail(w->message, "planner: the danger zone of obstacle %d has too many points",
@@ -247,9 +258,9 @@ static int point_inside(Point q, const Point *polygon, int n) {
 static int crossing(const Planner *p, const Point *polygon, int n, double r_now, double *entry,
                     double *exit_) {
     int32_t i, first = -1, last;
-    int32_t samples = p->sizes.horizon_samples;
+    int32_t samples = p->settings.sizes.horizon_samples;
     for (i = 0; i < samples; i++) {
-        if (point_inside(reference_position(&p->reference, r_now + p->ts * (double)i), polygon, n)) {
+        if (point_inside(reference_position(&p->settings.reference, r_now + p->settings.ts * (double)i), polygon, n)) {
             first = i;
             break;
         }
@@ -259,32 +270,42 @@ static int crossing(const Planner *p, const Point *polygon, int n, double r_now,
     }
     last = samples - 1;
     for (i = first + 1; i < samples; i++) {
-        if (!point_inside(reference_position(&p->reference, r_now + p->ts * (double)i), polygon, n)) {
+        if (!point_inside(reference_position(&p->settings.reference, r_now + p->settings.ts * (double)i), polygon, n)) {
             last = i - 1;
             break;
         }
     }
-    *entry = r_now + p->ts * (double)first;
-    *exit_ = r_now + p->ts * (double)last;
+    *entry = r_now + p->settings.ts * (double)first;
+    *exit_ = r_now + p->settings.ts * (double)last;
     return 1;
 }
 
 /* The length of the reference from r_a to r_b: the polyline through n = max(2, round((r_b -
  * r_a) / Ts) + 1) evenly spaced times r_i = r_a + i (r_b - r_a) / (n - 1), the last r_b,
  * summed in order. */
-static double reference_length(const Planner *p, double r_a, double r_b) {
-    int64_t n = (int64_t)py_max(2.0, py_round((r_b - r_a) / p->ts) + 1.0), i;
-    double step = (r_b - r_a) / (double)(n - 1), total = 0.0;
-    Point previous = reference_position(&p->reference, r_a + step * 0.0);
+static int reference_length(const Planner *p, double r_a, double r_b, double *length,
+                            char *message) {
+    double samples = py_max(2.0, py_round((r_b - r_a) / p->settings.ts) + 1.0);
+    int64_t n, i;
+    double step, total = 0.0;
+    Point previous;
+    if (!(samples <= SYNCHRONISE_MAX_SAMPLES)) {
+        return fail(message, "planner: the reference from %g to %g s has more than %g samples", r_a,
+                    r_b, SYNCHRONISE_MAX_SAMPLES);
+    }
+    n = (int64_t)samples;
+    step = (r_b - r_a) / (double)(n - 1);
+    previous = reference_position(&p->settings.reference, r_a + step * 0.0);
     for (i = 1; i < n; i++) {
         double r = i == n - 1 ? r_b : r_a + step * (double)i;
-        Point q = reference_position(&p->reference, r);
+        Point q = reference_position(&p->settings.reference, r);
         double dx = q.x - previous.x, dy = q.y - previous.y;
         double piece = sqrt(dx * dx + dy * dy);
         total = i == 1 ? piece : total + piece;
         previous = q;
     }
-    return total;
+    *length = total;
+    return 0;
 }
 
 /* The convex hull of the zones of the obstacles in `cluster`, into `hull`; its size or -1. */
@@ -314,8 +335,8 @@ static int cluster_hull(Work *w, const uint8_t *cluster, Point *hull) {
 static int taut_detour(Work *w, double r_now, double entry, double exit_, Point position,
                        const Point *start_point, const Point *hull, int n_hull, Detour *d) {
     Planner *p = w->p;
-    double r_a = py_max(r_now, entry - py_max(p->lead / speed_at(p, entry), p->ts));
-    double r_b = exit_ + py_max(p->lead / speed_at(p, exit_), p->ts);
+    double r_a = py_max(r_now, entry - py_max(p->settings.lead / speed_at(p, entry), p->settings.ts));
+    double r_b = exit_ + py_max(p->settings.lead / speed_at(p, exit_), p->settings.ts);
     Point a = start_point != NULL ? *start_point : position_at(p, r_a), b, inside_point;
     int a_is_position = 0, escape = 0, count = 0, i, side;
     if (polygon_distance(a, hull, n_hull) <= 0.0 || polygon_distance(position, hull, n_hull) < 0.0) {
@@ -340,7 +361,7 @@ static int taut_detour(Work *w, double r_now, double entry, double exit_, Point 
                           w->right, &n_right, w->message)) {
             return 1;
         }
-        side = p->side != SIDE_SHORTER ? p->side
+        side = p->settings.side != SIDE_SHORTER ? p->settings.side
                : polyline_length(w->left, n_left) <= polyline_length(w->right, n_right)
                    ? SIDE_LEFT
                    : SIDE_RIGHT;
@@ -352,7 +373,7 @@ static int taut_detour(Work *w, double r_now, double entry, double exit_, Point 
     } else {
         w->detour[count++] = a;
         w->detour[count++] = b;
-        side = p->side != SIDE_SHORTER ? p->side : SIDE_RIGHT;
+        side = p->settings.side != SIDE_SHORTER ? p->settings.side : SIDE_RIGHT;
     }
     d->n = count;
     d->side = side;
@@ -367,7 +388,7 @@ static int taut_detour(Work *w, double r_now, double entry, double exit_, Point 
 static double array_time(const Planner *p, double r_now, int from_car, int32_t first_ahead,
                          int32_t j) {
     int32_t i = !from_car ? j : (j == 0 ? 0 : first_ahead + j - 1);
-    return r_now + p->ts * (double)i;
+    return r_now + p->settings.ts * (double)i;
 }
 
 /* The Lipschitz envelope below (right) or above (left) the zone, from the reference point at
@@ -376,7 +397,7 @@ static double array_time(const Planner *p, double r_now, int from_car, int32_t f
 static int envelope(Work *w, double r_now, int side, double slope, const Point *car, Detour *d,
                     int *found) {
     Planner *p = w->p;
-    int32_t samples = p->sizes.horizon_samples, first_ahead = 0, n, j, inside0 = -1, end0 = -1;
+    int32_t samples = p->settings.sizes.horizon_samples, first_ahead = 0, n, j, inside0 = -1, end0 = -1;
     int32_t first, last, k;
     double sign = side == SIDE_RIGHT ? 1.0 : -1.0; /* the left side is the right with y -> -y */
     double *x = w->ex, *y = w->ey, *ceiling = w->ceiling, *env = w->envelope;
@@ -471,12 +492,12 @@ static int limited_detour(Work *w, double r_now, Point position, const uint8_t *
                           const Point *full, int n_full, Detour *d, int *found) {
     static const double fractions[] = {1.0, 0.8, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1};
     Planner *p = w->p;
-    int32_t samples = p->sizes.horizon_samples, i;
+    int32_t samples = p->settings.sizes.horizon_samples, i;
     double steepest, slopes[2];
     int in_zone, preferred, sides[2], f, s, l, c;
     *found = 0;
     for (i = 0; i < samples; i++) {
-        Point q = reference_position(&p->reference, r_now + p->ts * (double)i);
+        Point q = reference_position(&p->settings.reference, r_now + p->settings.ts * (double)i);
         w->hx[i] = q.x;
         w->hy[i] = q.y;
     }
@@ -485,11 +506,11 @@ static int limited_detour(Work *w, double r_now, Point position, const uint8_t *
             return 0;
         }
     }
-    steepest = tan(p->heading_limit);
+    steepest = tan(p->settings.heading_limit);
     slopes[0] = 0.5 * steepest;
     slopes[1] = steepest;
     in_zone = polygon_distance(position, full, n_full) < 0.0; /* in the zone: from the car */
-    preferred = p->side == SIDE_LEFT ? SIDE_LEFT : SIDE_RIGHT;
+    preferred = p->settings.side == SIDE_LEFT ? SIDE_LEFT : SIDE_RIGHT;
     sides[0] = preferred;
     sides[1] = preferred == SIDE_LEFT ? SIDE_RIGHT : SIDE_LEFT;
     for (f = 0; f < 8; f++) {
@@ -504,7 +525,7 @@ static int limited_detour(Work *w, double r_now, Point position, const uint8_t *
                 if (!cluster[id]) {
                     continue;
                 }
-                count = zone_polygon(&w->config->obstacle[id], fractions[f] * p->margin,
+                count = zone_polygon(&w->config->obstacle[id], fractions[f] * p->settings.margin,
                                      w->gathered + n, ZONE_CAPACITY, &w->hull_work);
                 if (count < 0) {
                     return fail(w->message, "planner: a reduced danger zone has too many points");
@@ -537,7 +558,7 @@ static int write_path_json(Planner *p, char *message) {
     Text text;
     const Point *path = bypass_path(p);
     int32_t i;
-    text_start(&text, AT(char, p, p->path_json), (size_t)p->sizes.json_capacity);
+    text_start(&text, AT(char, p, p->path_json), (size_t)p->settings.sizes.json_capacity);
     text_add(&text, "[");
     for (i = 0; i < p->bypass.n_points; i++) {
         text_add(&text, i == 0 ? "[" : ",[");
@@ -561,7 +582,7 @@ static int write_path_json(Planner *p, char *message) {
 static int plan(Work *w, double t, Point position, int has_r_from, double r_from,
                 const Point *start_point) {
     Planner *p = w->p;
-    double r_now = has_r_from ? r_from : t + p->tau, best_time = 0.0, speed;
+    double r_now = has_r_from ? r_from : t + p->tau, best_time = 0.0, length = 0.0;
     int32_t k, best_id = -1, first, pass;
     uint8_t cluster[CONTROLLERS_MAX_OBSTACLES];
     Detour d = {0, SIDE_RIGHT, 0.0, 0.0, 0};
@@ -606,7 +627,7 @@ static int plan(Work *w, double t, Point position, int has_r_from, double r_from
             entry = r_now;
             exit_ = r_now;
         }
-        if (p->has_heading_limit && start_point == NULL) {
+        if (p->settings.has_heading_limit && start_point == NULL) {
             if (limited_detour(w, r_now, position, cluster, w->hull, n_hull, &d, &found)) {
                 return 1;
             }
@@ -647,7 +668,9 @@ static int plan(Work *w, double t, Point position, int has_r_from, double r_from
         path[i] = w->detour[i];
     }
     cumulative_lengths(path, d.n, cumulative);
-    speed = reference_length(p, d.r_a, d.r_b) / (d.r_b - d.r_a);
+    if (reference_length(p, d.r_a, d.r_b, &length, w->message)) {
+        return 1;
+    }
     for (k = 0; k < CONTROLLERS_MAX_OBSTACLES; k++) {
         if (cluster[k]) {
             p->handled[k] = 1;
@@ -656,7 +679,7 @@ static int plan(Work *w, double t, Point position, int has_r_from, double r_from
     p->has_bypass = 1;
     p->bypass.n_points = d.n;
     p->bypass.rejoin_s = cumulative[d.n - 2];
-    p->bypass.speed = speed;
+    p->bypass.speed = length / (d.r_b - d.r_a);
     p->bypass.r_start = d.r_a;
     p->bypass.r_low = start_point != NULL ? r_now : d.r_a;
     p->bypass.t_b = d.r_b;
@@ -675,7 +698,7 @@ static int pushed_in(Planner *p, const ControllersConfig *config, Point position
     int pushed = 0;
     for (k = 0; k < p->n_known; k++) {
         int32_t id = p->known[k];
-        if (obstacle_distance(&config->obstacle[id], position) < 0.5 * p->margin) {
+        if (obstacle_distance(&config->obstacle[id], position) < 0.5 * p->settings.margin) {
             p->handled[id] = 0;
             pushed = 1;
         }
@@ -729,8 +752,9 @@ static int finish(Work *w, double t, Point position) {
     double t_b = p->bypass.t_b, r_low = p->bypass.r_low;
     p->has_bypass = 0;
     p->tau = t_b - t;
-    if (distance_between(position, b) > p->sync_threshold) {
-        synchronise_reference(p, t, position, r_low, t_b + p->sync_window);
+    if (distance_between(position, b) > p->settings.sync_threshold &&
+        synchronise_reference(p, t, position, r_low, t_b + p->settings.sync_window, w->message)) {
+        return 1;
     }
     return plan(w, t, position, 0, 0.0, NULL);
 }
@@ -756,10 +780,11 @@ int planner_step(Planner *p, const ControllersConfig *config, const Sensor *sens
     double x, y, vx, vy, s;
     int joining;
     resolve_work(&w, p, config, message);
-    if (k == 0 && p->sync_enabled) {
-        reference_at(&p->reference, t, &x, &y, &vx, &vy);
-        if (distance_between(position, (Point){x, y}) > p->sync_threshold) {
-            synchronise_reference(p, t, position, t, t + p->sync_window);
+    if (k == 0 && p->settings.sync_enabled) {
+        reference_at(&p->settings.reference, t, &x, &y, &vx, &vy);
+        if (distance_between(position, (Point){x, y}) > p->settings.sync_threshold &&
+            synchronise_reference(p, t, position, t, t + p->settings.sync_window, message)) {
+            return 1;
         }
     }
     if (sensor->n_seen != p->n_known) {
@@ -806,7 +831,12 @@ int planner_step(Planner *p, const ControllersConfig *config, const Sensor *sens
 
 int planner_check(const Planner *p, const ControllersConfig *config, int32_t n_seen,
                   char *message) {
+    PlannerSettings expected;
     int32_t k, j;
+    planner_settings(config, &expected);
+    if (memcmp(&p->settings, &expected, sizeof(expected)) != 0) {
+        return fail(message, "state: the planner's settings are not its config's");
+    }
     if (p->n_known < 0 || p->n_known > n_seen) {
         return fail(message, "state: the planner knows %d obstacles, the sensor saw %d",
                     (int)p->n_known, (int)n_seen);
@@ -829,7 +859,7 @@ int planner_check(const Planner *p, const ControllersConfig *config, int32_t n_s
     }
     if (p->has_bypass) {
         const char *json = AT_CONST(char, p, p->path_json);
-        if (p->bypass.n_points < 2 || p->bypass.n_points > p->sizes.path_capacity) {
+        if (p->bypass.n_points < 2 || p->bypass.n_points > p->settings.sizes.path_capacity) {
             return fail(message, "state: a bypass of %d points", (int)p->bypass.n_points);
         }
         if (p->bypass.obstacle < 0 || p->bypass.obstacle >= config->obstacle_count ||
@@ -837,7 +867,7 @@ int planner_check(const Planner *p, const ControllersConfig *config, int32_t n_s
             return fail(message, "state: a bypass of obstacle %d on side %d",
                         (int)p->bypass.obstacle, (int)p->bypass.side);
         }
-        if (p->bypass.json_length >= p->sizes.json_capacity || json[p->bypass.json_length] != '\0') {
+        if (p->bypass.json_length >= p->settings.sizes.json_capacity || json[p->bypass.json_length] != '\0') {
             return fail(message, "state: the bypass's path text is not terminated");
         }
     }

@@ -12,12 +12,19 @@
  * on the grid r_i = r_low + (r_high - r_low) i / n, i = 0..n, n = max(1, round((r_high -
  * r_low) / resolution)): forward of r_low only, over a bounded window. The first minimum
  * wins (numpy's argmin; a NaN distance counts as the smallest). No buffer: each grid point
- * is computed as the Python computes its array element. */
-double synchronise(const ControllersReference *r, Point position, double r_low, double r_high,
-                   double resolution_s) {
+ * is computed as the Python computes its array element. Fails on a grid of more than
+ * SYNCHRONISE_MAX_SAMPLES points (an array the Python could not hold either). */
+int synchronise(const ControllersReference *r, Point position, double r_low, double r_high,
+                double resolution_s, double *r_star, char *message) {
     double n = py_max(1.0, py_round((r_high - r_low) / resolution_s));
-    double best_time = r_low, best = 0.0;
-    int64_t i, count = (int64_t)n;
+    double best = 0.0;
+    int64_t i, count;
+    if (!(n <= SYNCHRONISE_MAX_SAMPLES)) {
+        return fail(message, "synchronisation over [%g, %g] s: more than %g samples", r_low, r_high,
+                    SYNCHRONISE_MAX_SAMPLES);
+    }
+    count = (int64_t)n;
+    *r_star = r_low;
     for (i = 0; i <= count; i++) {
         double time = r_low + (r_high - r_low) * (double)i / n;
         Point p = reference_position(r, time);
@@ -25,8 +32,8 @@ double synchronise(const ControllersReference *r, Point position, double r_low, 
         double d = dx * dx + dy * dy;
         if (i == 0 || d < best || (isnan(d) && !isnan(best))) {
             best = d;
-            best_time = time;
+            *r_star = time;
         }
     }
-    return best_time;
+    return 0;
 }

@@ -123,3 +123,63 @@ def run(scenario, fmu_path, library=None, state_check_at: int | None = None) -> 
             for instance in (native, again):
                 compare_records(k, first, instance.step(k, x_meas, y_meas), comparison)
     return comparison
+
+
+def varied_scenario(index: int, seed: int = 7):
+    """A scenario for back-to-back checks beyond the robustness campaign's draws, from numpy's
+    generator seeded with (seed, index): any reference kind with drawn parameters, any of the
+    three C controllers, 1 to 6 obstacles (circles, and convex polygons of 3 to 8 vertices given
+    in either orientation) within 1.5 m of the reference, margins from 0 to 0.8 m (0 in a tenth
+    of the draws), leads from 0 to 3 m, sensing ranges from 1 to 6 m, a step of 0.005, 0.01 or
+    0.02 s, synchronisation on or off, the start on the reference or up to 2 m off it, and the
+    perturbed scenarios' wind and noise with fresh seeds. Raises ScenarioError for a draw that
+    the scenario rules refuse (a start inside an obstacle)."""
+    import numpy as np
+
+    from cosim.campaigns.campaign import plain
+    from cosim.loop.scenario import bundled_scenarios, from_dict, load, to_dict
+
+    rng = np.random.default_rng([seed, index])
+    data = plain(to_dict(load(bundled_scenarios()["heol_perturbed"])[0]))
+    kind = ("R1", "line", "lane_change")[int(rng.integers(0, 3))]
+    reference = {"kind": kind, "speed_m_per_s": float(rng.uniform(0.5, 2.0))}
+    if kind == "R1":
+        reference.update(amplitude_m=float(rng.uniform(-4.0, 4.0)), period_s=float(rng.uniform(10.0, 40.0)))
+    elif kind == "line":
+        reference.update(y_m=float(rng.uniform(-2.0, 2.0)))
+    else:
+        reference.update(height_m=float(rng.uniform(-5.0, 5.0)), duration_s=float(rng.uniform(5.0, 30.0)))
+    step = float(rng.choice([0.005, 0.01, 0.02]))
+    data["simulation"].update(step_s=step, stop_time_s=20.0)
+    data["reference"] = reference
+    controller = ("heol", "mfpc", "pure_pursuit")[int(rng.integers(0, 3))]
+    data["controller"] = {"kind": controller}
+    if controller == "heol":
+        data["controller"]["window_s"] = float(rng.choice([0.3, 0.5, 0.8]))
+    elif controller == "mfpc":
+        data["controller"].update(window_s=float(rng.choice([0.2, 0.3])), u2_limit_rad=float(rng.uniform(1.2, 1.5)))
+    path = from_dict(data)
+    obstacles = []
+    for _ in range(int(rng.integers(1, 7))):
+        x, y, _, _ = path.reference(float(rng.uniform(2.0, 18.0)))
+        center = (x + float(rng.uniform(-1.0, 1.0)), y + float(rng.uniform(-1.5, 1.5)))
+        size = float(rng.uniform(0.2, 1.3))
+        if rng.random() < 0.5:
+            obstacles.append({"kind": "circle", "center_m": list(center), "radius_m": size})
+        else:
+            n = int(rng.integers(3, 9))
+            angles = rng.uniform(0.0, 2.0 * math.pi) + 2.0 * math.pi * (np.arange(n) + rng.uniform(-0.3, 0.3, n)) / n
+            vertices = [[center[0] + size * math.cos(a), center[1] + size * math.sin(a)] for a in angles]
+            obstacles.append({"kind": "polygon", "vertices_m": vertices[::-1] if rng.random() < 0.5 else vertices})
+    data["obstacles"] = obstacles
+    x0, y0, _, _ = path.reference(0.0)
+    if rng.random() < 0.5:
+        data["start"] = {"x_m": x0 + float(rng.uniform(-2.0, 2.0)), "y_m": y0 + float(rng.uniform(-2.0, 2.0))}
+    margin = 0.0 if rng.random() < 0.1 else float(rng.uniform(0.0, 0.8))
+    data["avoidance"] = {"sensing_range_m": float(rng.uniform(1.0, 6.0)), "margin_m": margin,
+                         "lead_m": float(rng.uniform(0.0, 3.0))}
+    data["synchronisation"] = {"enabled": bool(rng.random() < 0.5), "threshold_m": float(rng.uniform(0.2, 1.0)),
+                               "window_s": float(rng.uniform(2.0, 8.0))}
+    data["disturbance"]["seed"] = int(rng.integers(0, 2**31))
+    data["noise"]["seed"] = int(rng.integers(0, 2**31))
+    return from_dict(data, f"back-to-back draw {index}")
