@@ -230,6 +230,9 @@ int controllers_save(const Controllers *c, void *state, size_t size, char *messa
                     (unsigned long)c->state_size, (unsigned long)size);
     }
     memcpy(state, c, (size_t)c->state_size);
+    /* the memory given belongs to the instance, not to the state: a state is the same bytes
+     * whichever instance saved it */
+    memset((unsigned char *)state + offsetof(Controllers, memory_capacity), 0, sizeof(uint64_t));
     return 0;
 }
 
