@@ -141,5 +141,7 @@ def test_the_wheel_carries_the_layout_license_and_sources_without_warnings(tmp_p
     assert "cosim/layout.json" in names
     assert any(n.endswith("licenses/LICENSE") for n in names)
     assert {"fmu_plant/c/model.c", "fmu_plant/c/fmi3.c", "cosim/scenarios/heol_nominal.toml",
-            "cosim/export/slave_fmi2.py", "cosim/export/slave_fmi3.py", "cosim/ssp/ssd.py"} <= names
+            "cosim/export/slave_fmi2.py", "cosim/export/slave_fmi3.py", "cosim/ssp/ssd.py",
+            "controllers/c/planner.c", "controllers/c/controllers.h", "controllers/c/README.md",
+            "cosim/native/binding.py"} <= names
     assert "License-Expression: MIT" in metadata

@@ -227,10 +227,10 @@ def test_a_saved_state_restores_bit_for_bit_here_and_in_another_process(tmp_path
     assert NativeControllers.from_state(state, library=library).save() == state
     (tmp_path / "state.bin").write_bytes(state)
     (tmp_path / "positions.json").write_text(json.dumps(positions[900:]))
-    child = (f"import json, sys; from cosim.native.binding import NativeControllers\n"
-             f"native = NativeControllers.from_state(open(sys.argv[1], 'rb').read(), library=sys.argv[3])\n"
-             f"positions = json.load(open(sys.argv[2]))\n"
-             f"print(json.dumps([json.dumps(native.step(900 + i, x, y)) for i, (x, y) in enumerate(positions)]))\n")
+    child = ("import json, sys; from cosim.native.binding import NativeControllers\n"
+             "native = NativeControllers.from_state(open(sys.argv[1], 'rb').read(), library=sys.argv[3])\n"
+             "positions = json.load(open(sys.argv[2]))\n"
+             "print(json.dumps([json.dumps(native.step(900 + i, x, y)) for i, (x, y) in enumerate(positions)]))\n")
     result = subprocess.run([sys.executable, "-c", child, str(tmp_path / "state.bin"), str(tmp_path / "positions.json"),
                              str(library)], capture_output=True, text=True, cwd=ROOT)
     assert result.returncode == 0, result.stderr

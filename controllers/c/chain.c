@@ -29,10 +29,10 @@ typedef struct {
 struct Controllers {
     char magic[4]; /* "DUBC" */
     uint32_t format_version;
-    uint32_t byte_order;     /* BYTE_ORDER_MARK as written by this machine */
-    uint32_t head_size;      /* sizeof(Controllers) */
-    uint64_t state_size;     /* bytes of the state: the head and the state buffers */
-    uint64_t memory_size;    /* bytes the instance needs: the state and the work space */
+    uint32_t byte_order;      /* BYTE_ORDER_MARK as written by this machine */
+    uint32_t head_size;       /* sizeof(Controllers) */
+    uint64_t state_size;      /* bytes of the state: the head and the state buffers */
+    uint64_t memory_size;     /* bytes the instance needs: the state and the work space */
     uint64_t memory_capacity; /* bytes the caller gave (kept across a restore) */
     ControllersConfig config;
     Sensor sensor;
@@ -58,9 +58,10 @@ static int has_estimator(const ControllersConfig *config) {
 
 static void layout_of(const ControllersConfig *config, Layout *l) {
     size_t at = round_up(sizeof(Controllers));
-    l->window_steps = has_estimator(config) ? (int32_t)py_round(config->controller.window_s /
-                                                                config->simulation.step_s)
-                                            : 0;
+    l->window_steps =
+        has_estimator(config)
+            ? (int32_t)py_round(config->controller.window_s / config->simulation.step_s)
+            : 0;
     planner_sizes(config, &l->planner);
     l->report_capacity = sensor_report_capacity(config);
     l->estimator = at;
@@ -257,8 +258,9 @@ static int check_state(const void *state, size_t size, char *message) {
     }
     if (h->format_version != FORMAT_VERSION || h->byte_order != BYTE_ORDER_MARK ||
         h->head_size != sizeof(Controllers)) {
-        return fail(message, "state: format %u, byte order %08x, head %u bytes; this build "
-                             "reads format %u, byte order %08x, head %u bytes",
+        return fail(message,
+                    "state: format %u, byte order %08x, head %u bytes; this build "
+                    "reads format %u, byte order %08x, head %u bytes",
                     (unsigned)h->format_version, (unsigned)h->byte_order, (unsigned)h->head_size,
                     FORMAT_VERSION, BYTE_ORDER_MARK, (unsigned)sizeof(Controllers));
     }

@@ -61,8 +61,7 @@ static int check_number(const char *name, double value, int range, char *message
 }
 
 /* A window of at most CONTROLLERS_MAX_WINDOW_STEPS steps (and, for an estimator, at least 2). */
-static int check_window(const char *name, double value, double step, int estimator,
-                        char *message) {
+static int check_window(const char *name, double value, double step, int estimator, char *message) {
     char shown[PY_REPR_SIZE], step_shown[PY_REPR_SIZE];
     py_repr(value, shown);
     py_repr(step, step_shown);
@@ -165,8 +164,9 @@ static int check_polygon(int32_t i, const ControllersObstacle *o, char *message)
         negative += turn < 0;
     }
     if (positive != n && negative != n) {
-        return fail(message, "obstacle[%d]: the polygon is not strictly convex (or has repeated "
-                             "or aligned vertices)",
+        return fail(message,
+                    "obstacle[%d]: the polygon is not strictly convex (or has repeated "
+                    "or aligned vertices)",
                     (int)i);
     }
     return 0;
@@ -204,8 +204,9 @@ int controllers_config_check(const ControllersConfig *config, char *message) {
     }
     if (!(HORIZON_SAMPLES(step) <= CONTROLLERS_MAX_HORIZON_SAMPLES)) {
         py_repr(step, shown);
-        return fail(message, "simulation.step_s = %s: the planner's 20 s horizon would take more "
-                             "than %d samples (step_s >= 1e-4 s)",
+        return fail(message,
+                    "simulation.step_s = %s: the planner's 20 s horizon would take more "
+                    "than %d samples (step_s >= 1e-4 s)",
                     shown, CONTROLLERS_MAX_HORIZON_SAMPLES);
     }
     if (check_reference(&config->reference, message) ||

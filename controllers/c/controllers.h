@@ -107,9 +107,9 @@ typedef struct {
 } ControllersVertex;
 
 typedef struct {
-    int32_t kind;                                     /* CONTROLLERS_CIRCLE or _POLYGON */
-    double center_x, center_y, radius;                /* [m] circle */
-    int32_t vertex_count;                             /* polygon: 3 to CONTROLLERS_MAX_VERTICES */
+    int32_t kind;                                       /* CONTROLLERS_CIRCLE or _POLYGON */
+    double center_x, center_y, radius;                  /* [m] circle */
+    int32_t vertex_count;                               /* polygon: 3 to CONTROLLERS_MAX_VERTICES */
     ControllersVertex vertex[CONTROLLERS_MAX_VERTICES]; /* [m] convex, either orientation */
 } ControllersObstacle;
 
@@ -179,8 +179,7 @@ CONTROLLERS_API const ControllersConfig *controllers_config(const Controllers *c
  * one written to a file. Its format is this build's own (native byte order and layout, checked
  * on restore). */
 CONTROLLERS_API size_t controllers_state_size(const Controllers *c);
-CONTROLLERS_API int controllers_save(const Controllers *c, void *state, size_t size,
-                                     char *message);
+CONTROLLERS_API int controllers_save(const Controllers *c, void *state, size_t size, char *message);
 /* Restore a saved state into an initialized instance whose memory is large enough for it
  * (the state carries its config: controllers_state_config gives it, to size the memory of an
  * instance in another process). The state is checked before anything is changed. */

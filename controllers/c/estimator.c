@@ -25,8 +25,7 @@ static void estimator_weights(int32_t n, double ts, double alpha, double *weight
     int32_t r;
     for (r = 0; r <= n; r++) {
         weights[2 * r] = ((double)r - (double)n / 2.0) / (ts * s);
-        weights[2 * r + 1] =
-            r == 0 ? 0.0 : -alpha * (double)r * (double)(n - (r - 1)) / (2.0 * s);
+        weights[2 * r + 1] = r == 0 ? 0.0 : -alpha * (double)r * (double)(n - (r - 1)) / (2.0 * s);
     }
 }
 

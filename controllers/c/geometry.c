@@ -61,9 +61,7 @@ static double outward_normal_angle(ControllersVertex a, ControllersVertex b) {
 }
 
 /* Segments of an arc: max(1, ceil(span / ARC_STEP - 1e-9)). */
-static int arc_segments(double span) {
-    return (int)py_max(1.0, ceil(span / ARC_STEP_RAD - 1e-9));
-}
+static int arc_segments(double span) { return (int)py_max(1.0, ceil(span / ARC_STEP_RAD - 1e-9)); }
 
 /* Points on a polygonal line that stays outside the arc of `radius` from `start` to `end`:
  * the vertices of the circumscribed polygon (radius / cos(step / 2) at the mid-angles), plus,
@@ -223,7 +221,8 @@ void cumulative_lengths(const Point *path, int n, double *lengths) {
     int i;
     lengths[0] = 0.0;
     for (i = 0; i + 1 < n; i++) {
-        lengths[i + 1] = lengths[i] + length_of(path[i + 1].x - path[i].x, path[i + 1].y - path[i].y);
+        lengths[i + 1] =
+            lengths[i] + length_of(path[i + 1].x - path[i].x, path[i + 1].y - path[i].y);
     }
 }
 
@@ -269,8 +268,9 @@ int bypass_chains(Point a, Point b, const Point *zone, int n, Point *joined, Hul
     i = index_of(joined, m, a);
     j = index_of(joined, m, b);
     if (i < 0 || j < 0) {
-        return fail(message, "planner: a bypass end (%.17g, %.17g) is not a vertex of the hull "
-                             "of the zone and the ends",
+        return fail(message,
+                    "planner: a bypass end (%.17g, %.17g) is not a vertex of the hull "
+                    "of the zone and the ends",
                     i < 0 ? a.x : b.x, i < 0 ? a.y : b.y);
     }
     *n_right = ((j - i) % m + m) % m + 1; /* counter-clockwise from a to b */
@@ -404,8 +404,8 @@ void vertical_extent(const Point *zone, int n, const double *x, int m, double *b
  *
  * in two passes of running minima (forward: slope x_i + min_{j<=i} (c_j - slope x_j);
  * backward: -slope x_i + min_{j>=i} (c_j + slope x_j)). */
-void lipschitz_below(const double *x, const double *ceiling, int m, double slope,
-                     double *envelope, double *backward) {
+void lipschitz_below(const double *x, const double *ceiling, int m, double slope, double *envelope,
+                     double *backward) {
     int i;
     double running = 0.0;
     for (i = 0; i < m; i++) {

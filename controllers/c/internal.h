@@ -79,8 +79,8 @@ INTERNAL Point reference_position(const ControllersReference *r, double t);
 /* The most points of a grid along the reference (synchronisation, reference length). */
 #define SYNCHRONISE_MAX_SAMPLES 1e8
 
-INTERNAL int synchronise(const ControllersReference *r, Point position, double r_low,
-                         double r_high, double resolution_s, double *r_star, char *message);
+INTERNAL int synchronise(const ControllersReference *r, Point position, double r_low, double r_high,
+                         double resolution_s, double *r_star, char *message);
 
 /* ---- geometry.c --------------------------------------------------------------------- */
 
@@ -107,8 +107,8 @@ INTERNAL double polygon_distance(Point p, const Point *polygon, int n);
 INTERNAL int zone_point_bound(const ControllersObstacle *o);
 /* The danger-zone polygon (counter-clockwise); its number of points, or -1 when more than
  * `capacity` (or than the hull work space) would be needed. */
-INTERNAL int zone_polygon(const ControllersObstacle *o, double margin, Point *zone,
-                          int capacity, HullWork *work);
+INTERNAL int zone_polygon(const ControllersObstacle *o, double margin, Point *zone, int capacity,
+                          HullWork *work);
 INTERNAL int convex_hull(const Point *points, int n, Point *hull, HullWork *work);
 INTERNAL void cumulative_lengths(const Point *path, int n, double *lengths);
 INTERNAL double polyline_length(const Point *path, int n);
@@ -119,8 +119,8 @@ INTERNAL int bypass_chains(Point a, Point b, const Point *zone, int n, Point *jo
                            HullWork *work, Point *left, int *n_left, Point *right, int *n_right,
                            char *message);
 INTERNAL int segment_crosses(Point a, Point b, const Point *polygon, int n);
-INTERNAL void point_at(const Point *path, const double *cumulative, int n, double s,
-                       Point *point, Point *tangent);
+INTERNAL void point_at(const Point *path, const double *cumulative, int n, double s, Point *point,
+                       Point *tangent);
 /* 0, or 1 when the zone has no edge of positive length. */
 INTERNAL int escape_point(Point p, const Point *zone, int n, Point *out);
 INTERNAL void vertical_extent(const Point *zone, int n, const double *x, int m, double *bottom,
@@ -133,10 +133,10 @@ INTERNAL int collinear_free(const Point *points, int n, Point *kept);
 /* ---- estimator.c -------------------------------------------------------------------- */
 
 typedef struct {
-    int32_t n;   /* N = round(T / Ts) */
+    int32_t n;    /* N = round(T / Ts) */
     int32_t rows; /* N + 1 */
     int64_t count;
-    double row[4];   /* the row being filled: y of each channel, then u of each channel */
+    double row[4];    /* the row being filled: y of each channel, then u of each channel */
     uint64_t ring;    /* offset of rows x 4 doubles: the last N + 1 rows */
     uint64_t weights; /* offset of 2 x (2 rows) doubles: per channel, the weight of each term */
 } Estimator;
@@ -188,8 +188,7 @@ typedef struct {
 } PurePursuit;
 
 INTERNAL void pure_pursuit_init(PurePursuit *p, const ControllersController *c);
-INTERNAL void pure_pursuit_step(const PurePursuit *p, const TrackerInputs *in,
-                                TrackerOutputs *out);
+INTERNAL void pure_pursuit_step(const PurePursuit *p, const TrackerInputs *in, TrackerOutputs *out);
 
 /* ---- sensor.c ----------------------------------------------------------------------- */
 
@@ -207,8 +206,7 @@ typedef struct {
 INTERNAL size_t sensor_report_capacity(const ControllersConfig *config);
 INTERNAL void sensor_init(Sensor *s, const ControllersConfig *config, char *report,
                           size_t capacity);
-INTERNAL int sensor_step(Sensor *s, const ControllersConfig *config, Point position,
-                         char *message);
+INTERNAL int sensor_step(Sensor *s, const ControllersConfig *config, Point position, char *message);
 INTERNAL const char *sensor_report(const Sensor *s);
 
 /* ---- planner.c ---------------------------------------------------------------------- */
@@ -294,8 +292,7 @@ typedef struct {
 } PlannerOutputs;
 
 INTERNAL int planner_step(Planner *p, const ControllersConfig *config, const Sensor *sensor,
-                          int64_t k, double t, Point position, PlannerOutputs *out,
-                          char *message);
+                          int64_t k, double t, Point position, PlannerOutputs *out, char *message);
 INTERNAL const char *planner_path(const Planner *p);
 INTERNAL size_t planner_path_length(const Planner *p);
 /* 0 when the planner's settings are its config's and its counters and indices are within its

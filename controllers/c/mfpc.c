@@ -44,8 +44,8 @@ void mfpc_init(Mfpc *m, const ControllersController *c, double ts, double *buffe
     m->previous_y = 0.0;
     m->has_previous = 0;
     m->unused = 0;
-    estimator_init(&m->estimator, (int32_t)py_round(c->window_s / ts), ts, c->alpha_x,
-                   c->alpha_y, buffer);
+    estimator_init(&m->estimator, (int32_t)py_round(c->window_s / ts), ts, c->alpha_x, c->alpha_y,
+                   buffer);
 }
 
 void mfpc_step(Mfpc *m, const TrackerInputs *in, TrackerOutputs *out) {
@@ -63,8 +63,7 @@ void mfpc_step(Mfpc *m, const TrackerInputs *in, TrackerOutputs *out) {
         m->has_previous = 1;
     }
     u1 = mfpc_speed(ex, fhat_x, m->alpha_x, m->gain_x, m->u1_min);
-    u2 = py_min(py_max(mfpc_command(ey, fhat_y, m->alpha_y, m->gain_y), -m->u2_limit),
-                m->u2_limit);
+    u2 = py_min(py_max(mfpc_command(ey, fhat_y, m->alpha_y, m->gain_y), -m->u2_limit), m->u2_limit);
     estimator_apply(&m->estimator, u1, u2);
     out->u1 = u1;
     out->u2 = u2;

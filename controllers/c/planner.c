@@ -78,7 +78,8 @@ static void *take(unsigned char **cursor, size_t bytes) {
 
 static void resolve_work(Work *w, Planner *p, const ControllersConfig *config, char *message) {
     unsigned char *cursor = AT(unsigned char, p, p->work);
-    size_t c = (size_t)p->settings.sizes.cluster_capacity, path = (size_t)p->settings.sizes.path_capacity;
+    size_t c = (size_t)p->settings.sizes.cluster_capacity,
+           path = (size_t)p->settings.sizes.path_capacity;
     size_t h = (size_t)p->settings.sizes.horizon_samples + 1;
     w->p = p;
     w->config = config;
@@ -175,8 +176,8 @@ static double distance_between(Point a, Point b) {
 /* Shift the reference to the nearest point ahead (section 5), and join the car to it: the
  * junction adds to the shifted reference an offset that starts at the car and fades with the
  * smoothstep sigma(s) = 3 s^2 - 2 s^3 over T_j = 1.5 |offset| / |v_ref|. */
-static int synchronise_reference(Planner *p, double t, Point position, double r_low,
-                                 double r_high, char *message) {
+static int synchronise_reference(Planner *p, double t, Point position, double r_low, double r_high,
+                                 char *message) {
     double x, y, vx, vy, distance, duration, r_star;
     if (synchronise(&p->settings.reference, position, r_low, r_high, p->settings.ts, &r_star,
                     message)) {
@@ -198,8 +199,7 @@ static int synchronise_reference(Planner *p, double t, Point position, double r_
 /* The original reference at t + tau, plus the fading junction offset; whether it is joining:
  *
  *     fade = 1 - s^2 (3 - 2 s),   rate = -6 s (1 - s) / T_j,   s = (t - t_j) / T_j. */
-static int active_reference(Planner *p, double t, double *x, double *y, double *vx,
-                            double *vy) {
+static int active_reference(Planner *p, double t, double *x, double *y, double *vx, double *vy) {
     double s, fade, rate;
     reference_at(&p->settings.reference, t + p->tau, x, y, vx, vy);
     if (!p->has_junction) {
@@ -260,7 +260,9 @@ static int crossing(const Planner *p, const Point *polygon, int n, double r_now,
     int32_t i, first = -1, last;
     int32_t samples = p->settings.sizes.horizon_samples;
     for (i = 0; i < samples; i++) {
-        if (point_inside(reference_position(&p->settings.reference, r_now + p->settings.ts * (double)i), polygon, n)) {
+        if (point_inside(
+                reference_position(&p->settings.reference, r_now + p->settings.ts * (double)i),
+                polygon, n)) {
             first = i;
             break;
         }
@@ -270,7 +272,9 @@ static int crossing(const Planner *p, const Point *polygon, int n, double r_now,
     }
     last = samples - 1;
     for (i = first + 1; i < samples; i++) {
-        if (!point_inside(reference_position(&p->settings.reference, r_now + p->settings.ts * (double)i), polygon, n)) {
+        if (!point_inside(
+                reference_position(&p->settings.reference, r_now + p->settings.ts * (double)i),
+                polygon, n)) {
             last = i - 1;
             break;
         }
@@ -335,11 +339,13 @@ static int cluster_hull(Work *w, const uint8_t *cluster, Point *hull) {
 static int taut_detour(Work *w, double r_now, double entry, double exit_, Point position,
                        const Point *start_point, const Point *hull, int n_hull, Detour *d) {
     Planner *p = w->p;
-    double r_a = py_max(r_now, entry - py_max(p->settings.lead / speed_at(p, entry), p->settings.ts));
+    double r_a =
+        py_max(r_now, entry - py_max(p->settings.lead / speed_at(p, entry), p->settings.ts));
     double r_b = exit_ + py_max(p->settings.lead / speed_at(p, exit_), p->settings.ts);
     Point a = start_point != NULL ? *start_point : position_at(p, r_a), b, inside_point;
     int a_is_position = 0, escape = 0, count = 0, i, side;
-    if (polygon_distance(a, hull, n_hull) <= 0.0 || polygon_distance(position, hull, n_hull) < 0.0) {
+    if (polygon_distance(a, hull, n_hull) <= 0.0 ||
+        polygon_distance(position, hull, n_hull) < 0.0) {
         a = position; /* seen too late, or the car is in the zone: leave from the car's position */
         a_is_position = 1;
     }
@@ -357,8 +363,8 @@ static int taut_detour(Work *w, double r_now, double entry, double exit_, Point 
         int n_left, n_right;
         const Point *chain;
         int n_chain;
-        if (bypass_chains(a, b, hull, n_hull, w->joined, &w->hull_work, w->left, &n_left,
-                          w->right, &n_right, w->message)) {
+        if (bypass_chains(a, b, hull, n_hull, w->joined, &w->hull_work, w->left, &n_left, w->right,
+                          &n_right, w->message)) {
             return 1;
         }
         side = p->settings.side != SIDE_SHORTER ? p->settings.side
@@ -397,7 +403,8 @@ static double array_time(const Planner *p, double r_now, int from_car, int32_t f
 static int envelope(Work *w, double r_now, int side, double slope, const Point *car, Detour *d,
                     int *found) {
     Planner *p = w->p;
-    int32_t samples = p->settings.sizes.horizon_samples, first_ahead = 0, n, j, inside0 = -1, end0 = -1;
+    int32_t samples = p->settings.sizes.horizon_samples, first_ahead = 0, n, j, inside0 = -1,
+            end0 = -1;
     int32_t first, last, k;
     double sign = side == SIDE_RIGHT ? 1.0 : -1.0; /* the left side is the right with y -> -y */
     double *x = w->ex, *y = w->ey, *ceiling = w->ceiling, *env = w->envelope;
@@ -539,7 +546,8 @@ static int limited_detour(Work *w, double r_now, Point position, const uint8_t *
         for (s = 0; s < 2; s++) {
             for (l = 0; l < 2; l++) {
                 for (c = in_zone ? 1 : 0; c < 2; c++) {
-                    if (envelope(w, r_now, sides[s], slopes[l], c == 0 ? NULL : &position, d, found)) {
+                    if (envelope(w, r_now, sides[s], slopes[l], c == 0 ? NULL : &position, d,
+                                 found)) {
                         return 1;
                     }
                     if (*found) {
@@ -632,7 +640,8 @@ static int plan(Work *w, double t, Point position, int has_r_from, double r_from
                 return 1;
             }
         }
-        if (!found && taut_detour(w, r_now, entry, exit_, position, start_point, w->hull, n_hull, &d)) {
+        if (!found &&
+            taut_detour(w, r_now, entry, exit_, position, start_point, w->hull, n_hull, &d)) {
             return 1;
         }
         for (k = 0; k < p->n_known; k++) {
@@ -660,7 +669,8 @@ static int plan(Work *w, double t, Point position, int has_r_from, double r_from
         return fail(w->message, "planner: a bypass of %d point", d.n);
     }
     if (d.r_b - d.r_a == 0.0) {
-        return fail(w->message, "planner: a bypass of zero duration at reference time %.17g", d.r_a);
+        return fail(w->message, "planner: a bypass of zero duration at reference time %.17g",
+                    d.r_a);
     }
     path = bypass_path(p);
     cumulative = bypass_cumulative(p);
@@ -811,7 +821,7 @@ int planner_step(Planner *p, const ControllersConfig *config, const Sensor *sens
     s = p->bypass.speed * (t - p->bypass.started_t);
     if (s < bypass_cumulative(p)[p->bypass.n_points - 1]) {
         Point here, tangent;
-        int32_t mode = s >= p->bypass.rejoin_s ? CONTROLLERS_REJOIN
+        int32_t mode = s >= p->bypass.rejoin_s       ? CONTROLLERS_REJOIN
                        : p->bypass.side == SIDE_LEFT ? CONTROLLERS_BYPASS_LEFT
                                                      : CONTROLLERS_BYPASS_RIGHT;
         point_at(bypass_path(p), bypass_cumulative(p), p->bypass.n_points, s, &here, &tangent);
@@ -867,7 +877,8 @@ int planner_check(const Planner *p, const ControllersConfig *config, int32_t n_s
             return fail(message, "state: a bypass of obstacle %d on side %d",
                         (int)p->bypass.obstacle, (int)p->bypass.side);
         }
-        if (p->bypass.json_length >= p->settings.sizes.json_capacity || json[p->bypass.json_length] != '\0') {
+        if (p->bypass.json_length >= p->settings.sizes.json_capacity ||
+            json[p->bypass.json_length] != '\0') {
             return fail(message, "state: the bypass's path text is not terminated");
         }
     }

@@ -96,7 +96,8 @@ int sensor_step(Sensor *s, const ControllersConfig *config, Point position, char
         return 0;
     }
     for (i = 0; i < config->obstacle_count; i++) {
-        if (!is_seen(s, i) && obstacle_distance(&config->obstacle[i], position) <= s->sensing_range) {
+        if (!is_seen(s, i) &&
+            obstacle_distance(&config->obstacle[i], position) <= s->sensing_range) {
             newly[n_newly++] = i;
         }
     }

@@ -10,10 +10,10 @@ from __future__ import annotations
 import ctypes
 import functools
 import re
-from ctypes import POINTER, Structure, byref, c_char, c_double, c_int32, c_int64, c_size_t, c_void_p
+from ctypes import POINTER, Structure, byref, c_double, c_int32, c_int64, c_size_t, c_void_p
 from pathlib import Path
 
-from controllers import heol, mfpc, planner, pure_pursuit, sensor
+from controllers import heol, mfpc, pure_pursuit
 from cosim.errors import ScenarioError
 from cosim.native import settings
 from cosim.native.build import cached_library
@@ -213,6 +213,3 @@ class NativeControllers:
         controllers = cls(library=library, config=config)
         controllers.restore(state)
         return controllers
-
-
-assert set(planner.INPUTS) <= {"x_meas", "y_meas", "detected"} and set(sensor.OUTPUTS) == {"n_detected", "detected"}

@@ -42,9 +42,9 @@ static unsigned long digest(const char *s, size_t n) {
 }
 
 static void record(const ControllersOutputs *o, Record *r) {
-    const double reals[15] = {o->x_ref, o->y_ref, o->vx_ref, o->vy_ref, o->u1_ref,
-                              o->u2_ref, o->tau, o->obstacle, o->u1, o->u2,
-                              o->Fhat_x, o->Fhat_y, 0.0, 0.0, 0.0};
+    const double reals[15] = {o->x_ref,  o->y_ref,  o->vx_ref,   o->vy_ref, o->u1_ref,
+                              o->u2_ref, o->tau,    o->obstacle, o->u1,     o->u2,
+                              o->Fhat_x, o->Fhat_y, 0.0,         0.0,       0.0};
     memset(r, 0, sizeof(*r));
     memcpy(r->reals, reals, sizeof(reals));
     r->mode = o->mode;
