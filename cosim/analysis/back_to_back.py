@@ -134,13 +134,14 @@ def varied_scenario(index: int, seed: int = 7):
     0.02 s, synchronisation on or off, the start on the reference or up to 2 m off it, and the
     perturbed scenarios' wind and noise with fresh seeds. Raises ScenarioError for a draw that
     the scenario rules refuse (a start inside an obstacle)."""
+    import json
+
     import numpy as np
 
-    from cosim.campaigns.campaign import plain
     from cosim.loop.scenario import bundled_scenarios, from_dict, load, to_dict
 
     rng = np.random.default_rng([seed, index])
-    data = plain(to_dict(load(bundled_scenarios()["heol_perturbed"])[0]))
+    data = json.loads(json.dumps(to_dict(load(bundled_scenarios()["heol_perturbed"])[0])))  # plain data
     kind = ("R1", "line", "lane_change")[int(rng.integers(0, 3))]
     reference = {"kind": kind, "speed_m_per_s": float(rng.uniform(0.5, 2.0))}
     if kind == "R1":
