@@ -135,7 +135,8 @@ def test_an_fmu_without_a_binary_for_this_machine_is_one_line(tmp_path, fmus):
 
 
 def test_metrics_gives_every_readable_log_its_row(tmp_path, exported):
-    """An SSP log, a missing file and a text file among good logs: rows for the good ones."""
+    """An SSP log, a missing file and a text file among good logs: rows for the good ones, then
+    the SSP log's block (tests/test_ssp_logs.py says what it holds)."""
     from cosim.ssp.run import run_ssp
 
     ssp_log = tmp_path / "system.mcap"
@@ -144,10 +145,11 @@ def test_metrics_gives_every_readable_log_its_row(tmp_path, exported):
     good = [GOLDEN / "heol_nominal.mcap", GOLDEN / "sync_on.mcap"]
     result = cosim("metrics", good[0], ssp_log, tmp_path / "none.mcap", tmp_path / "notes.mcap", good[1])
     assert result.returncode == 1
-    rows = result.stdout.strip().splitlines()[1:]
-    assert [r.split()[0] for r in rows] == ["heol_nominal", "sync_on"]
+    table, block = result.stdout.strip().split("\n\n")
+    assert [r.split()[0] for r in table.splitlines()[1:]] == ["heol_nominal", "sync_on"]
+    assert block.startswith(f"{ssp_log}: SSP system heol_nominal (heol_nominal.ssp, gauss-seidel): 2000 steps")
     errors = result.stderr.strip().splitlines()
-    assert len(errors) == 3 and all(line.startswith("cosim: ") for line in errors)
+    assert len(errors) == 2 and all(line.startswith("cosim: ") for line in errors)
 
 
 def _start_run(tmp_path, seconds: float):

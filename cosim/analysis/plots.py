@@ -52,7 +52,9 @@ def _time_figure(title, t, value, label, unit, reference=None, reference_label=N
     return figure
 
 
-def _plane(log: Log):
+def plane(log: Log):
+    """The path in the plane of a scenario log (or of a view in that form: cosim.analysis.ssp_logs):
+    the reference, the car, the bypass, the obstacles and their danger zones, the closest approach."""
     plant, planner = log["/plant"], log["/planner"]
     scenario = from_record(log.metadata["scenario"])
     reference, margin = scenario.reference, scenario.avoidance.margin_m
@@ -114,7 +116,7 @@ def figures(log: Log) -> dict:
     return {
         "x": _time_figure(f"{name}: x", t, plant["x"], "x", "m", planner["x_ref"], "x_ref", x_original),
         "y": _time_figure(f"{name}: y", t, plant["y"], "y", "m", planner["y_ref"], "y_ref", y_original),
-        "xy": _plane(log),
+        "xy": plane(log),
         "u1": _time_figure(f"{name}: speed u1", t, plant["u1"], "u1", "m/s", planner["u1_ref"], "u1_ref"),
         "u2": _time_figure(f"{name}: heading u2", t, plant["u2"], "u2", "rad", planner["u2_ref"], "u2_ref"),
         "p": _time_figure(f"{name}: crosswind mismatch p", t, plant["p"], "p", "1"),
@@ -123,10 +125,15 @@ def figures(log: Log) -> dict:
 
 def write_figures(log: Log, out_dir: str | Path, dpi: int = 100) -> list[Path]:
     """Write each figure as out_dir/<name>.png; the paths written."""
+    return save(figures(log), out_dir, dpi)
+
+
+def save(named: dict, out_dir: str | Path, dpi: int = 100) -> list[Path]:
+    """Write each figure of {name: figure} as out_dir/<name>.png and close it; the paths written."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
-    for name, figure in figures(log).items():
+    for name, figure in named.items():
         path = out_dir / f"{name}.png"
         figure.savefig(path, dpi=dpi)
         plt.close(figure)

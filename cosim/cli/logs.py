@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib.resources
 import json
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 from cosim.cli import EXIT_CODES, add_command
@@ -14,73 +15,183 @@ from cosim.cli.table import Table, result, row
 from cosim.errors import LogError, UsageError
 
 
-def _project_log(path: Path):
-    """A verified log of this project's scenarios, or a LogError naming the file."""
+def _named(path: Path, error: LogError) -> str:
+    """A LogError's line, naming the log first."""
+    text = str(error)
+    return text if text.startswith(str(path)) else f"{path}: {text}"
+
+
+def _project_log(path: Path, log=None):
+    """A verified log of this project's scenarios (read from path unless given), or a LogError
+    naming the file."""
     from cosim.analysis.metrics import scenario_of
     from cosim.log.logfile import read_log
 
-    log = read_log(path)
+    log = read_log(path) if log is None else log
     try:
         scenario_of(log)
     except LogError as error:
-        raise LogError(f"{path}: {error}") from None
+        raise LogError(_named(path, error)) from None
     return log
 
 
 # -- cosim metrics ----------------------------------------------------------------------------
 
 
-def command_metrics(args) -> int:
-    """A row for every log that can be read; one line on stderr for each that cannot, and for
-    each failed or incomplete run."""
-    from cosim.analysis.metrics import compute, incomplete
-    from cosim.log.logfile import read_log
+def _fmi(version: str) -> int | None:
+    """The major FMI version of a version text ("2.0"), or None."""
+    major = version.split(".")[0]
+    return int(major) if major.isdigit() else None
+
+
+def _state(path: Path, log, problems: list[str]) -> tuple[str | None, str | None]:
+    """(why the run failed, how its log falls short of it), None where it did not; each also a
+    line for stderr."""
+    from cosim.analysis.metrics import incomplete
+
+    failed = log.metadata.get("error", {}).get("message")
+    short = incomplete(log)
+    if failed is not None:
+        problems.append(f"cosim: {path}: the run failed: {failed}")
+    if short is not None:
+        problems.append(f"cosim: {path}: INCOMPLETE: {short}")
+    return failed, short
+
+
+def _scenario_row(path: Path, log, problems: list[str]) -> dict:
+    from cosim.analysis.metrics import compute
     from cosim.loop.scenario import from_record
 
-    rows, problems = [], []
+    metrics = compute(log).as_dict()
+    scenario = from_record(log.metadata["scenario"], str(path))
+    failed, short = _state(path, log, problems)
+    verdict = result(metrics, failed is not None, short is not None)
+    return row(scenario.name, _fmi(log.metadata.get("versions", {}).get("fmi", "")), metrics, verdict, str(path))
+
+
+@dataclass
+class _SspBlock:
+    """What `cosim metrics` shows of an SSP log."""
+
+    path: Path
+    summary: object  # cosim.analysis.ssp_logs.Summary
+    notes: list[str]  # INCOMPLETE, FAILED
+    loop: object = None  # cosim.analysis.ssp_logs.ClosedLoop, or None
+    row: dict | None = None  # the closed loop's row of the scenario table
+    why: str | None = None  # why a closed loop has no row
+
+
+def _ssp_block(path: Path, log, problems: list[str]) -> _SspBlock:
+    """An SSP log's summary and, for the closed loop of a scenario, its row of the scenario
+    table (cosim.analysis.ssp_logs says from what); a closed loop whose metrics cannot be
+    computed is one line on stderr, the components keep their rows."""
+    from cosim.analysis.metrics import compute
+    from cosim.analysis.ssp_logs import closed_loop, summary
+
+    known = summary(log)
+    failed, short = _state(path, log, problems)
+    notes = ([f"INCOMPLETE (stop time {known.stop_time_s:g} s)"] if short else []) + (["FAILED"] if failed else [])
+    block = _SspBlock(path, known, notes)
+    try:
+        block.loop = closed_loop(log)
+        if block.loop is None or block.loop.view is None:
+            block.why = None if block.loop is None else block.loop.missing
+            return block
+        metrics = compute(block.loop.view).as_dict()
+    except LogError as error:
+        problems.append(f"cosim: {path}: no closed-loop metrics: {error}")
+        block.loop = None
+        return block
+    fmi = _fmi(log.metadata.get(f"fmu.{block.loop.plant}", {}).get("fmi_version", ""))
+    block.row = row(block.loop.scenario, fmi, metrics, result(metrics, failed is not None, short is not None),
+                    str(path))
+    return block
+
+
+def command_metrics(args) -> int:
+    """A row for every scenario log and a block for every SSP log that can be read; one line
+    on stderr for each log that cannot, and for each failed or incomplete run."""
+    from cosim.log.logfile import read_log
+
+    rows, blocks, problems = [], [], []
     for path in args.logs:
         try:
             log = read_log(path)
             if "ssp" in log.metadata:
-                raise LogError(f"{path}: is the log of an SSP system ({log.metadata['ssp'].get('file', '?')}), "
-                               "not of a scenario: it has no scenario metrics")
-            metrics = compute(log).as_dict()
+                blocks.append(_ssp_block(path, log, problems))
+            else:
+                rows.append(_scenario_row(path, log, problems))
         except LogError as error:
-            text = str(error)
-            problems.append(f"cosim: {text if text.startswith(str(path)) else f'{path}: {text}'}")
-            continue
-        scenario = from_record(log.metadata["scenario"], str(path))
-        failed = log.metadata.get("error", {}).get("message")
-        short = incomplete(log)
-        if failed is not None:
-            problems.append(f"cosim: {path}: the run failed: {failed}")
-        if short is not None:
-            problems.append(f"cosim: {path}: INCOMPLETE: {short}")
-        fmi = log.metadata.get("versions", {}).get("fmi", "").split(".")[0]
-        fmi = int(fmi) if fmi.isdigit() else None
-        rows.append(row(scenario.name, fmi, metrics, result(metrics, failed is not None, short is not None), str(path)))
+            problems.append(f"cosim: {_named(path, error)}")
+    if args.format == "text":
+        _print_text(rows, blocks, args.wide)
+    else:
+        _print_machine(rows, blocks, args.format)
+    for line in problems:
+        print(line, file=sys.stderr)
+    if not rows and not blocks:
+        return 2  # nothing could be read: bad input
+    return 1 if problems else 0
+
+
+def _print_text(rows: list[dict], blocks: list[_SspBlock], wide: bool) -> None:
+    """The scenario logs' table, then each SSP log's block, a blank line before each."""
+    from cosim.cli.table import print_closed_loop, print_ssp_block
+
     if rows:
-        table = Table(args.format, args.wide, [r["scenario"] for r in rows], timing=False)
+        table = Table("text", wide, [r["scenario"] for r in rows], timing=False)
         table.header()
         for r in rows:
             table.add(r)
-        table.end()
-    for line in problems:
-        print(line, file=sys.stderr)
-    if not rows:
-        return 2  # nothing could be read: bad input
-    return 1 if problems else 0
+    for i, block in enumerate(blocks):
+        if rows or i:
+            print()
+        print_ssp_block(str(block.path), block.summary, block.notes)
+        if block.loop is not None:
+            print_closed_loop(block.loop, block.row, wide, block.why)
+
+
+def _print_machine(rows: list[dict], blocks: list[_SspBlock], form: str) -> None:
+    """CSV: the runs table (scenario logs, then the closed loops of SSP logs), a blank line, the
+    SSP logs' output records. JSON: the runs table as a list, or, with SSP logs,
+    {"runs": that list, "outputs": the output records}."""
+    from cosim.cli.table import output_records, print_outputs_csv
+
+    runs = rows + [block.row for block in blocks if block.row is not None]
+    records = [record for block in blocks for record in output_records(str(block.path), block.summary)]
+    table = Table(form, True, [r["scenario"] for r in runs], timing=False)
+    if runs:
+        table.header()
+    for r in runs:
+        table.add(r)
+    if form == "json":
+        print(json.dumps({"runs": table.records(), "outputs": records} if blocks else table.records(), indent=2))
+    elif blocks:
+        if runs:
+            print()
+        print_outputs_csv(records)
 
 
 # -- cosim plot, cosim layout ---------------------------------------------------------------
 
 
 def command_plot(args) -> int:
-    folder = out_folder("--out", args.out or figures_folder(args.log))
-    log = _project_log(args.log)
-    from cosim.analysis.plots import write_figures
+    from cosim.log.logfile import read_log
 
-    for path in write_figures(log, folder):
+    folder = out_folder("--out", args.out or figures_folder(args.log))
+    log = read_log(args.log)
+    if "ssp" in log.metadata:
+        from cosim.analysis.ssp_plots import write_figures
+
+        try:
+            paths = write_figures(log, folder)
+        except LogError as error:
+            raise LogError(_named(args.log, error)) from None
+    else:
+        from cosim.analysis.plots import write_figures
+
+        paths = write_figures(_project_log(args.log, log), folder)
+    for path in paths:
         print(path)
     return 0
 
@@ -199,7 +310,18 @@ def add_commands(commands) -> None:
     metrics = add_command(
         commands, "metrics", "print the metrics of run logs, one row per log",
         "The metrics of docs/metrics.md, from each log's true positions. A log that cannot be read is one line on "
-        "stderr and the others still get their rows; a log that ends before its stop time is INCOMPLETE.",
+        "stderr and the others still get their rows; a log that ends before its stop time is INCOMPLETE. "
+        "An SSP log (cosim run SYSTEM.ssp) gets a block after the table: a line with the log, the system, its "
+        "steps and time span; each component's row (its steps, the time of its last row) with a line per output "
+        "under it: final, min and max (of the finite values) and unit. For the closed loop of a scenario (a "
+        "system of cosim export: the log holds its controller FMU's scenario) the block ends with `closed loop: "
+        "CONTROLLER drives PLANT, scenario NAME` and the loop's row of the table: the scenario's metrics from the "
+        "plant's true x, y and inputs u1, u2 at each t_k and the controller's x_ref, y_ref, tau and mode as "
+        "logged at t_k, which the FMU computed at t_k-1 (not shifted back: tracking errors are the scenario "
+        "run's give or take the reference's move in one step). --csv: the table (closed loops included, their "
+        "log the SSP log), a blank line, one record per component output: log, component, output, unit, final, "
+        "min, max, steps, final_time_s. --json: the table's list or, with SSP logs, {\"runs\": the list, "
+        "\"outputs\": the records}. No finite value: '-' in text, empty in CSV, null in JSON.",
         "cosim metrics runs/*.mcap --wide", EXIT_CODES["read"], command_metrics)
     metrics.add_argument("logs", nargs="+", type=Path, metavar="LOG")
     _table_options(metrics)
@@ -207,7 +329,10 @@ def add_commands(commands) -> None:
     plot = add_command(
         commands, "plot", "write the paper's figures of a log as PNG files",
         "x(t), y(t), the path in the plane with obstacles and danger zones, u1, u2 and p, each titled with the "
-        "scenario's name.",
+        "scenario's name. Of an SSP log: COMPONENT.png for each component, its outputs against time (one axis "
+        "per unit), titled with the system's and the component's names, and xy.png, the path in the plane: the "
+        "scenario's figure for the closed loop of a scenario, else the (x, y) of each component with outputs "
+        "x and y.",
         "cosim plot runs/heol_nominal.mcap -o figures/", EXIT_CODES["write"], command_plot)
     plot.add_argument("log", type=Path, metavar="LOG")
     plot.add_argument("-o", "--out", type=Path, metavar="DIR", help="folder (default: figures/<log name>/ beside the log)")

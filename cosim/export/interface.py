@@ -68,6 +68,16 @@ def settings(scenario: Scenario) -> list[Variable]:
     return found
 
 
+def with_settings(scenario: Scenario, values: dict) -> Scenario:
+    """The scenario with settings (names `table.key`, as settings() gives them) set to values,
+    checked as the scenario file's keys are (a bad value raises ScenarioError naming it)."""
+    data = json.loads(json.dumps(to_dict(scenario)))  # plain data, as a scenario file gives
+    for name, value in values.items():
+        table, key = name.split(".")
+        data[table][key] = value
+    return from_dict(data, "parameters")
+
+
 def interface(scenario: Scenario) -> list[Variable]:
     """The FMU's variables: the measured position in; every output of the sensor, the planner
     and the tracker out (but the JSON strings), mode as an integer; the settings as parameters."""
@@ -96,12 +106,8 @@ class ControllerCore:
     def start(self) -> None:
         """Build fresh blocks from the scenario with the parameters as set (checked as the
         scenario file's keys are: a bad value raises ScenarioError naming it)."""
-        data = json.loads(json.dumps(to_dict(self.scenario)))  # plain data, as a scenario file gives
-        for v in self.variables:
-            if v.causality == "parameter":
-                table, key = v.name.split(".")
-                data[table][key] = self.values[v.name]
-        self.chain = ControllerChain(from_dict(data, "parameters"))
+        values = {v.name: self.values[v.name] for v in self.variables if v.causality == "parameter"}
+        self.chain = ControllerChain(with_settings(self.scenario, values))
 
     def step(self, current_time: float, step_size: float) -> None:
         """Step the blocks at t_k = k step_s, k the step index of current_time."""

@@ -56,12 +56,14 @@ class _Checks:
 
     def __init__(self, schema: Schema | None):
         self.fields = None
+        self.declared = None  # the schema as decoded, when it is a JSON object
         if schema is None or schema.encoding != "jsonschema":
             return
         try:
             declared = json.loads(schema.data)
         except ValueError:
             return
+        self.declared = declared if isinstance(declared, dict) else None
         properties = declared.get("properties") if isinstance(declared, dict) else None
         if isinstance(properties, dict) and properties:
             self.fields = {name: _types(spec) for name, spec in properties.items()}
@@ -115,7 +117,10 @@ class _Reader:
         elif isinstance(record, Channel):
             schema = self.schemas.get(record.schema_id)
             scene = schema is not None and schema.name.startswith("foxglove.")
-            self.channels[record.id] = (record, _Checks(schema), scene)
+            checks = _Checks(schema)
+            self.channels[record.id] = (record, checks, scene)
+            if checks.declared is not None and not scene:
+                self.log.schemas[record.topic] = checks.declared
         elif isinstance(record, Message):
             self._message(framed.offset, record)
         elif isinstance(record, Chunk):

@@ -44,6 +44,16 @@ def _field_schema(value, unit: str) -> dict:
     return {"type": "number", "nullable": True, "description": f"unit: {unit or '1'}; null when not finite"}
 
 
+def field_unit(schema: Mapping[str, Any], name: str) -> str | None:
+    """A field's unit in a channel's JSON Schema, as _field_schema writes it ("unit: m; ..."); None
+    when the schema gives none (a string field, another program's log)."""
+    spec = schema.get("properties", {}).get(name) if isinstance(schema.get("properties"), dict) else None
+    description = spec.get("description") if isinstance(spec, dict) else None
+    if not isinstance(description, str) or not description.startswith("unit: "):
+        return None
+    return description.removeprefix("unit: ").split(";", 1)[0].strip() or None
+
+
 def channel_schema(block, record: Mapping[str, Any]) -> dict:
     """JSON Schema of a block's channel, from its declared signals and their first values."""
     units = {"t": "s", **block.inputs, **block.outputs}

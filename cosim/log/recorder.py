@@ -12,13 +12,15 @@ import numpy as np
 class Log:
     """Signals by topic then field (numeric fields as float arrays, strings as lists), log times
     in ns by topic, metadata records by name, attachments by name; the messages of the
-    Foxglove scene topics (schemas named foxglove.*), which are not flat, as decoded lists."""
+    Foxglove scene topics (schemas named foxglove.*), which are not flat, as decoded lists; the
+    JSON Schema of each channel that has one, by topic (read_log's; a recorder's log has none)."""
 
     signals: dict[str, dict[str, object]] = field(default_factory=dict)
     scene: dict[str, list[dict]] = field(default_factory=dict)
     log_times: dict[str, np.ndarray] = field(default_factory=dict)
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     attachments: dict[str, bytes] = field(default_factory=dict)
+    schemas: dict[str, dict] = field(default_factory=dict)
 
     def __getitem__(self, topic: str) -> dict[str, object]:
         return self.signals[topic]

@@ -5,23 +5,38 @@ giving units, metadata and attachments first, an `error` record if the run fails
 
 Metadata: `ssp` (the archive's file name and sha256, the system's name, the step, the stop
 time, the schedule), `fmu.<component>` (the FMU's file in the archive, its sha256, its
-instantiation token and FMI version) and `versions`; the archive's SystemStructure.ssd is
-attached.
+instantiation token and FMI version, its outputs and the parameter values the SSD gives it, both
+as JSON) and `versions`; the archive's SystemStructure.ssd is attached.
+
+A closed loop of this project's scenario: a component whose FMU carries its scenario file
+(`resources/scenario.toml`, as the controller FMUs of `cosim export` do) is a scenario's
+controller; its file is attached as `scenario.toml`, and when one component takes the
+controller's u1 and u2 as its inputs u1 and u2 (the plant), the record `closed_loop` names both
+(`controller`, `plant`, `scenario`: the attachment). That is what `cosim metrics` and `cosim
+plot` need to give the log the scenario's metrics and figures (cosim.analysis.ssp_logs), from
+the log alone.
 """
 
 from __future__ import annotations
 
 import hashlib
+import json
 import sys
 import time
+import zipfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
 import fmpy
 
+from cosim.errors import SspError
 from cosim.log.mcap_log import McapLogger
 from cosim.ssp.system import LoadedSystem, load
 from fmu_plant.build import project_version
+
+SCENARIO_RESOURCE = "resources/scenario.toml"  # where a controller FMU of `cosim export` keeps its scenario
+SCENARIO_ATTACHMENT = "scenario.toml"  # its name in the log, as in scenario logs
 
 
 @dataclass
@@ -36,13 +51,40 @@ def log_metadata(system: LoadedSystem, schedule: str) -> dict[str, dict[str, str
     records = {"ssp": {"file": system.path.name, "sha256": hashlib.sha256(system.path.read_bytes()).hexdigest(),
                        "name": s.name, "step_s": repr(s.step_s), "stop_time_s": repr(s.stop_time_s),
                        "schedule": schedule}}
-    for component, (source, digest) in system.sources.items():
-        md = system.fmus[component].model_description
-        records[f"fmu.{component}"] = {"file": source, "sha256": digest, "instantiation_token": md.guid,
-                                       "fmi_version": md.fmiVersion, "model_name": md.modelName}
+    for component in s.components:
+        source, digest = system.sources[component.name]
+        md = system.fmus[component.name].model_description
+        outputs = [v.name for v in md.modelVariables if v.causality == "output"]
+        records[f"fmu.{component.name}"] = {
+            "file": source, "sha256": digest, "instantiation_token": md.guid, "fmi_version": md.fmiVersion,
+            "model_name": md.modelName, "outputs": json.dumps(outputs),
+            "parameters": json.dumps(system.parameter_values(component))}
     records["versions"] = {"dubins-cosim": project_version(), "fmpy": fmpy.__version__,
                            "python": sys.version.split()[0]}
     return records
+
+
+def scenario_controller(system: LoadedSystem) -> tuple[str, bytes] | None:
+    """The component whose FMU carries a scenario file, and the file; None when none does, or
+    when several do (which would be the loop's controller is not for us to guess)."""
+    found = []
+    for component, fmu in system.fmus.items():
+        try:
+            with zipfile.ZipFile(fmu.path) as archive:
+                if SCENARIO_RESOURCE in archive.namelist():
+                    found.append((component, archive.read(SCENARIO_RESOURCE)))
+        except (zipfile.BadZipFile, zlib.error, OSError) as error:
+            raise SspError(f"{system.path.name}: component {component}: {SCENARIO_RESOURCE} cannot be read from "
+                           f"its FMU: {error}") from None
+    return found[0] if len(found) == 1 else None
+
+
+def driven_plant(system: LoadedSystem, controller: str) -> str | None:
+    """The component whose inputs u1 and u2 the controller's outputs u1 and u2 feed, or None."""
+    ends = {(link.start_connector, link.end_connector): link.end_element for link in system.structure.connections
+            if link.start_element == controller}
+    plant = ends.get(("u1", "u1"))
+    return plant if plant is not None and ends.get(("u2", "u2")) == plant else None
 
 
 def run_ssp(path: str | Path, log_path: str | Path, schedule: str = "gauss-seidel", locals: bool = False,
@@ -50,8 +92,16 @@ def run_ssp(path: str | Path, log_path: str | Path, schedule: str = "gauss-seide
     """Run the system at its default experiment and write its log; a failed run still leaves a
     finished log with the error. observers: more observers of the execution (after the log)."""
     with load(path, locals=locals) as system:
-        logger = McapLogger(log_path, log_metadata(system, schedule),
-                            attachments=[("SystemStructure.ssd", "application/xml", system.ssd)], schema_prefix="ssp")
+        metadata = log_metadata(system, schedule)
+        attachments = [("SystemStructure.ssd", "application/xml", system.ssd)]
+        found = scenario_controller(system)
+        if found is not None:
+            controller, text = found
+            attachments.append((SCENARIO_ATTACHMENT, "application/toml", text))
+            plant = driven_plant(system, controller)
+            if plant is not None:
+                metadata["closed_loop"] = {"controller": controller, "plant": plant, "scenario": SCENARIO_ATTACHMENT}
+        logger = McapLogger(log_path, metadata, attachments=attachments, schema_prefix="ssp")
         execution = system.execution(schedule, [logger, *observers])
         started = time.perf_counter()
         execution.run()

@@ -45,8 +45,7 @@ class LoadedSystem:
         for component in self.structure.components:
             fmu = self.fmus[component.name]
             try:
-                blocks.append(FmuBlock(fmu, component.name, _parameter_values(component, fmu, self.path.name),
-                                       locals=self.locals))
+                blocks.append(FmuBlock(fmu, component.name, self.parameter_values(component), locals=self.locals))
             except FmuError as error:
                 raise SspError(f"{self.path.name}: component {component.name}: {error}") from None
         connections = [Connection(c.start_element, c.start_connector, c.end_element, c.end_connector)
@@ -56,6 +55,10 @@ class LoadedSystem:
                              stop_time=self.structure.stop_time_s, observers=list(observers), schedule=schedule)
         except ConfigurationError as error:
             raise SspError(f"{self.path.name}: {error}") from None
+
+    def parameter_values(self, component) -> dict:
+        """The parameter values the SSD gives a component, typed as its FMU's variables."""
+        return _parameter_values(component, self.fmus[component.name], self.path.name)
 
     def close(self) -> None:
         try:

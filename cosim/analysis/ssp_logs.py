@@ -1,0 +1,193 @@
+"""SSP logs (`cosim run SYSTEM.ssp`, cosim.ssp.run) as first-class logs: what each component's
+outputs did (summary: final, minimum and maximum of every output, with its unit), and, for the
+closed loop of one of this project's scenarios, the log seen as a scenario log (closed_loop), so
+that the scenario's metrics and plane figure come from the code of scenario logs
+(cosim.analysis.metrics.compute, cosim.analysis.plots.plane), one definition for both.
+
+The closed-loop view is built from the log alone: its `closed_loop` record names the controller
+(the component whose FMU carried resources/scenario.toml) and the plant (the component the
+controller's u1 and u2 drive), and the scenario is the attached scenario.toml. In the view:
+
+- /plant is the plant component's row at each t_k: x, y (its true position, as the plant FMU
+  shows it at t_k) and u1, u2 (the commands it steps with from t_k);
+- /planner is the controller component's row at the same t_k, as logged: x_ref, y_ref, tau, and
+  mode (an integer, named by cosim.export.interface.MODES). The controller FMU computes in
+  doStep(t_k) what the scenario's controller computes at t_k, and shows it at t_k+1: its row at
+  t_k is the scenario controller's of t_k-1 (its start values at t = 0; README, "Any SSP system
+  in our master"). Nothing is shifted back: the metrics are those of the system as it ran, the
+  true position at t_k against the reference the controller shows at t_k;
+- the scenario is the attached file (named after the system unless the file gives a name:
+  `cosim export` names the system after its scenario) with the controller's settings set to the
+  parameter values the SSD gave that component (as the controller FMU applies them), and the
+  SSP's stop time and schedule.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from cosim.analysis.metrics import span
+from cosim.errors import LogError, ScenarioError
+from cosim.export.interface import MODES, SETTINGS, with_settings
+from cosim.log.mcap_log import field_unit
+from cosim.log.recorder import Log
+from cosim.loop.scenario import Scenario, parse, to_record
+
+PLANT_FIELDS = ("x", "y", "u1", "u2")  # in the plant component's channel: outputs x, y; inputs u1, u2
+PLANNER_FIELDS = ("x_ref", "y_ref", "tau", "mode")  # in the controller component's channel
+SCENARIO_FILE = "scenario.toml"  # the attachment's name, and the file's in the controller FMU
+
+
+@dataclass(frozen=True)
+class Output:
+    name: str
+    unit: str | None  # from the channel's JSON Schema; None when it gives none
+    final: float  # NaN when not finite
+    min: float  # over the finite values (NaN when there is none)
+    max: float
+
+
+@dataclass(frozen=True)
+class Component:
+    name: str
+    steps: int  # the communication steps its channel covers: its rows minus one
+    final_time_s: float  # `t` of its last row
+    outputs: list[Output]  # in its FMU's order
+
+
+@dataclass(frozen=True)
+class Summary:
+    system: str  # the SSD's system name
+    file: str  # the SSP archive's file name
+    schedule: str
+    step_s: float
+    stop_time_s: float
+    end_s: float  # the time of the log's last step
+    steps: int  # the steps up to end_s
+    components: list[Component]  # in the SSD's order
+
+
+@dataclass(frozen=True)
+class ClosedLoop:
+    controller: str
+    plant: str
+    scenario: str  # the scenario's name
+    view: Log | None  # the log in scenario form; None when a component lacks a field (missing says which)
+    missing: str | None = None
+
+
+def summary(log: Log) -> Summary:
+    """What each component's outputs did; a LogError when the log lacks what that needs."""
+    known = span(log)
+    if known is None or not known[2] > 0.0:
+        raise LogError("the log's `ssp` record gives no step (> 0) or stop time that can be read")
+    end, stop, step = known
+    names = [key.removeprefix("fmu.") for key in log.metadata if key.startswith("fmu.")]
+    if not names:
+        raise LogError("the log names no component (it has no `fmu.<component>` record)")
+    record = log.metadata["ssp"]
+    return Summary(record.get("name", "?"), record.get("file", "?"), record.get("schedule", "?"), step, stop, end,
+                   round(end / step), [_component(log, name) for name in names])
+
+
+def _component(log: Log, name: str) -> Component:
+    topic = f"/{name}"
+    signals = log.signals.get(topic)
+    if signals is None or not isinstance(signals.get("t"), np.ndarray):
+        raise LogError(f"component {name} has no channel {topic} with a field t in the log")
+    outputs = _output_names(log, name)
+    missing = [output for output in outputs if output not in signals]
+    if missing:
+        raise LogError(f"component {name}: its channel {topic} has no field {missing[0]!r}, one of its outputs")
+    schema = log.schemas.get(topic, {})
+    return Component(name, len(signals["t"]) - 1, float(signals["t"][-1]),
+                     [_output(name, output, signals[output], field_unit(schema, output)) for output in outputs])
+
+
+def _output_names(log: Log, component: str) -> list[str]:
+    text = log.metadata[f"fmu.{component}"].get("outputs")
+    if text is None:
+        raise LogError(f"the log does not list component {component}'s outputs (an SSP log of an earlier "
+                       "cosim): run the system again")
+    try:
+        names = json.loads(text)
+    except ValueError:
+        names = None
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+        raise LogError(f"the log's record fmu.{component}: `outputs` is not a JSON list of names")
+    return names
+
+
+def _output(component: str, name: str, values, unit: str | None) -> Output:
+    if not isinstance(values, np.ndarray):
+        raise LogError(f"component {component}: output {name} is not a number")
+    finite = values[np.isfinite(values)]
+    low, high = (float(finite.min()), float(finite.max())) if finite.size else (float("nan"), float("nan"))
+    return Output(name, unit, float(values[-1]), low, high)
+
+
+# -- the closed loop of a scenario ------------------------------------------------------------
+
+
+def closed_loop(log: Log) -> ClosedLoop | None:
+    """The log seen as the scenario log of its closed loop (the module's docstring says from
+    what); None when the log has no `closed_loop` record. A record that cannot be used (no
+    attached scenario, a scenario that does not parse, a mode that is not one) is a LogError."""
+    record = log.metadata.get("closed_loop")
+    if record is None:
+        return None
+    controller, plant = record.get("controller"), record.get("plant")
+    text = log.attachments.get(record.get("scenario", ""))
+    if controller is None or plant is None or text is None:
+        raise LogError("the log's `closed_loop` record names no controller, no plant or no attached scenario")
+    scenario = _scenario(log, controller, text)
+    channels = {plant: PLANT_FIELDS, controller: PLANNER_FIELDS}
+    for component, fields in channels.items():
+        signals = log.signals.get(f"/{component}", {})
+        lacking = [f for f in ("t", *fields) if not isinstance(signals.get(f), np.ndarray)]
+        if lacking:
+            return ClosedLoop(controller, plant, scenario.name, None, f"{component} logs no {lacking[0]}")
+    plant_signals, controller_signals = log[f"/{plant}"], log[f"/{controller}"]
+    n = min(len(plant_signals["t"]), len(controller_signals["t"]))  # a cut log may end one row apart
+    if not np.array_equal(plant_signals["t"][:n], controller_signals["t"][:n]):
+        raise LogError(f"the channels of {plant} and {controller} do not hold the same times")
+    view = Log(
+        signals={"/plant": {f: plant_signals[f][:n] for f in ("t", *PLANT_FIELDS)},
+                 "/planner": {**{f: controller_signals[f][:n] for f in ("x_ref", "y_ref", "tau")},
+                              "mode": _modes(controller, controller_signals, n)}},
+        log_times={"/plant": log.log_times[f"/{plant}"][:n], "/planner": log.log_times[f"/{controller}"][:n]},
+        metadata={"scenario": to_record(scenario)})
+    return ClosedLoop(controller, plant, scenario.name, view)
+
+
+def _scenario(log: Log, controller: str, text: bytes) -> Scenario:
+    """The attached scenario with the controller's SSD settings, the SSP's stop time and schedule."""
+    ssp = log.metadata["ssp"]
+    try:
+        parameters = json.loads(log.metadata[f"fmu.{controller}"].get("parameters", "{}"))
+        settings = {name: value for name, value in parameters.items() if name.partition(".")[0] in SETTINGS}
+        scenario = with_settings(parse(text.decode("utf-8"), SCENARIO_FILE), settings)
+        stop = float(ssp["stop_time_s"])
+    except (ScenarioError, UnicodeDecodeError, ValueError, AttributeError, KeyError) as error:
+        raise LogError(f"the log's attached scenario cannot be used: {error}") from None
+    # parse names a file that gives no name after the file: the system's name is the scenario's then
+    name = ssp.get("name", scenario.name) if scenario.name == Path(SCENARIO_FILE).stem else scenario.name
+    simulation = dataclasses.replace(scenario.simulation, stop_time_s=stop,
+                                     schedule=ssp.get("schedule", scenario.simulation.schedule))
+    return dataclasses.replace(scenario, name=name, simulation=simulation)
+
+
+def _modes(controller: str, signals, n: int) -> list[str]:
+    """The controller's integer modes as the planner's mode names."""
+    names = []
+    for t, value in zip(signals["t"][:n], signals["mode"][:n]):
+        if not (np.isfinite(value) and value == round(value) and 0 <= value < len(MODES)):
+            raise LogError(f"component {controller}: mode = {value:g} at t = {t:.2f} s is not a planner mode "
+                           f"(0 to {len(MODES) - 1})")
+        names.append(MODES[int(value)])
+    return names
