@@ -42,7 +42,7 @@ def test_the_same_table_with_1_worker_2_workers_and_dask(campaigns):
     tables = {label: (out / "runs.csv").read_text() for label, out in campaigns.items()}
     assert tables["one"] == tables["two"] == tables["dask"] == tables["dask-local"]
     summary = json.loads((campaigns["dask"] / "summary.json").read_text())
-    assert summary["engine"].startswith("dask tcp://127.0.0.1:")
+    assert summary["where"].startswith("dask tcp://127.0.0.1:") and summary["engine"] == "native"
     assert summary["workers"] == 2  # the cluster's own count, not --workers
     rows = read_table(campaigns["one"] / "runs.csv")
     assert [int(r["run"]) for r in rows] == list(range(6))
@@ -128,21 +128,22 @@ def test_a_campaign_survives_invalid_and_failing_runs(failing_campaigns):
         assert f"run {invalid[0]['run']} failed: ScenarioError" in result.stderr
 
 
-def _dies_on_run_3(task):
+def _dies_on_run_3(plan, index, base=None):
     """A campaign run that kills its worker process when it is run 3 (test stand-in)."""
     import os
 
-    if task[2] == 3:
+    if index == 3:
         os._exit(1)
-    return {"run": task[2], "error": ""}, {"median": 1.0, "mean": 1.0, "loop_s": 0.0}
+    return {"run": index, "error": ""}, {"median": 1.0, "mean": 1.0, "loop_s": 0.0}
 
 
-def test_a_worker_that_dies_takes_only_its_own_run_with_it(monkeypatch):
+@pytest.mark.parametrize("chunk", [1, 4])
+def test_a_worker_that_dies_takes_only_its_own_run_with_it(monkeypatch, chunk):
     from cosim.campaigns import campaign
 
-    monkeypatch.setattr(campaign, "run_task", _dies_on_run_3)  # the forked workers inherit it
-    tasks = [(None, 0, i, [], None) for i in range(10)]
-    results = campaign.run_local(tasks, 2)
+    monkeypatch.setattr(campaign, "run_one", _dies_on_run_3)  # the forked workers inherit it
+    monkeypatch.setattr(campaign, "from_dict", lambda data: None)
+    results = list(campaign.run_local(campaign.Plan({}, 0), range(10), 2, chunk))
     assert [row["run"] for row, _ in results] == list(range(10))
     assert [i for i, (row, _) in enumerate(results) if row["error"]] == [3]
     assert "worker process died" in results[3][0]["error"]

@@ -8,6 +8,8 @@ import json
 import re
 
 import numpy as np
+
+from cosim.log.recorder import Log
 import pytest
 
 from conftest import GOLDEN, SCENARIOS
@@ -66,13 +68,12 @@ def run_cli(capsys, *args):
 # ---- the closed loop ---------------------------------------------------------------------
 
 
-def test_the_closed_loop_s_metrics_are_the_scenario_run_s_but_for_the_reference_s_one_step_lag(jacobi_log,
-                                                                                               scenario_logs):
-    """The SSP run and the scenario's own run under jacobi move the plant identically; the
-    controller's row at t_k is the scenario controller's of t_k-1. So what depends on the plant
-    alone is equal, and the tracking errors differ by no more than the reference's move in one
-    step (|e_ssp(k) - e_run(k)| <= |r(k) - r(k-1)|, so for the RMS and the max too)."""
-    from cosim.analysis.metrics import SETTLING_S, compute
+def test_the_closed_loop_s_metrics_are_the_scenario_run_s(jacobi_log, scenario_logs):
+    """The SSP run and the scenario's own run under jacobi move the plant identically, and the
+    controller's row at t_k+1 is what the scenario's controller computed at t_k: the view pairs
+    them back, so its metrics are the scenario run's over the same steps (all but the last),
+    to the last bit."""
+    from cosim.analysis.metrics import compute
 
     ssp = read_log(jacobi_log)
     assert ssp.attachments["scenario.toml"] == (SCENARIOS / "heol_nominal.toml").read_bytes()
@@ -80,18 +81,14 @@ def test_the_closed_loop_s_metrics_are_the_scenario_run_s_but_for_the_reference_
     loop = closed_loop(ssp)
     assert (loop.controller, loop.plant, loop.scenario, loop.missing) == ("controller", "plant", "heol_nominal", None)
     run = read_log(scenario_logs("heol_nominal", "jacobi"))
-    ours, theirs = compute(loop.view).as_dict(), compute(run).as_dict()
-    same = ["min_clearance_m", "collision", "time_in_danger_zone_s", "detour_m", "final_tau_s", "effort_u1_m2_per_s",
-            "max_u1_m_per_s", "max_abs_u2_rad", "max_abs_du2_rad_per_s"]
-    assert {k: ours[k] for k in same} == {k: theirs[k] for k in same}
-    assert ours["min_clearance_m"] > 0.0 and not ours["collision"]
-    reference = run["/planner"]
-    assert np.array_equal(loop.view["/planner"]["x_ref"][1:], reference["x_ref"][:-1])  # the lag, exactly
-    settled = run["/plant"]["t"] >= SETTLING_S - 1e-9
-    move = np.concatenate([[0.0], np.hypot(np.diff(reference["x_ref"]), np.diff(reference["y_ref"]))])[settled]
-    assert abs(ours["rms_error_m"] - theirs["rms_error_m"]) <= np.sqrt(np.mean(move**2)) + 1e-12
-    assert abs(ours["max_error_m"] - theirs["max_error_m"]) <= np.max(move) + 1e-12
-    assert ours["rms_error_m"] != theirs["rms_error_m"]  # the lag shows
+    for topic, names in (("/plant", ("t", "x", "y", "u1", "u2")), ("/planner", ("x_ref", "y_ref", "tau"))):
+        for name in names:
+            assert np.array_equal(loop.view[topic][name], run[topic][name][:-1]), (topic, name)
+    assert loop.view["/planner"]["mode"] == run["/planner"]["mode"][:-1]
+    cut = Log(signals={topic: {n: v[:-1] for n, v in run[topic].items()} for topic in ("/plant", "/planner")},
+              metadata=run.metadata)
+    ours, theirs = compute(loop.view).as_dict(), compute(cut).as_dict()
+    assert ours == theirs and ours["min_clearance_m"] > 0.0 and not ours["collision"]
 
 
 def test_the_controller_s_ssp_parameters_are_the_scenario_s_settings(exported, tmp_path):

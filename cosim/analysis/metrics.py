@@ -37,10 +37,19 @@ class Metrics:
 
 
 def _distances(obstacle, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Signed distance to the obstacle's boundary at each point (negative inside)."""
-    if isinstance(obstacle, Circle):  # |p - c| - R, the same formula as Circle.distance, at once
+    """Signed distance to the obstacle's boundary at each point (negative inside): for a circle
+    |p - c| - R; for a convex counter-clockwise polygon the distance to its nearest edge, negative
+    where the point is on the inner side of every edge (Polygon.distance, at every point at once)."""
+    if isinstance(obstacle, Circle):
         return np.hypot(x - obstacle.center_m[0], y - obstacle.center_m[1]) - obstacle.radius_m
-    return np.array([obstacle.distance((a, b)) for a, b in zip(x, y)])
+    vertices = np.asarray(obstacle.vertices_m, dtype=float)
+    nearest, inside = np.full(x.shape, np.inf), np.ones(x.shape, dtype=bool)
+    for (ax, ay), (bx, by) in zip(vertices, np.roll(vertices, -1, axis=0)):
+        ex, ey = bx - ax, by - ay
+        inside &= ex * (y - ay) - ey * (x - ax) >= 0.0
+        s = np.clip(((x - ax) * ex + (y - ay) * ey) / (ex * ex + ey * ey), 0.0, 1.0)
+        nearest = np.minimum(nearest, np.hypot(x - ax - s * ex, y - ay - s * ey))
+    return np.where(inside, -nearest, nearest)
 
 
 def clearance(log: Log, obstacles) -> np.ndarray:
@@ -115,17 +124,24 @@ def incomplete(log: Log) -> str | None:
     return None
 
 
-def compute(log: Log) -> Metrics:
+def _equals(values, text: str) -> np.ndarray:
+    """Which entries of a string column (a list, or an array of strings) are `text`."""
+    if isinstance(values, np.ndarray):
+        return values == text
+    return np.array([value == text for value in values], dtype=bool)
+
+
+def compute(log: Log, scenario=None) -> Metrics:
     """The metrics of a run; NaN where there is nothing to measure (errors of a run shorter than
     the settling time, a bypass that did not happen). A log that lacks what they need is a
-    LogError."""
-    scenario = scenario_of(log)
+    LogError. scenario: the run's, when the caller has it (else read from the log's record)."""
+    scenario = scenario_of(log) if scenario is None else scenario
     plant, planner = log["/plant"], log["/planner"]
     t = plant["t"]
     ts = scenario.simulation.step_s
     settled = t >= SETTLING_S - 1e-9
     error = tracking_error(log)
-    tracking = np.array([m == "tracking" for m in planner["mode"]])
+    tracking = _equals(planner["mode"], "tracking")
     gap = clearance(log, scenario.obstacles)
     margin = scenario.avoidance.margin_m
     reference = scenario.reference

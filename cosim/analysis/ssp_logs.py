@@ -10,12 +10,12 @@ controller's u1 and u2 drive), and the scenario is the attached scenario.toml. I
 
 - /plant is the plant component's row at each t_k: x, y (its true position, as the plant FMU
   shows it at t_k) and u1, u2 (the commands it steps with from t_k);
-- /planner is the controller component's row at the same t_k, as logged: x_ref, y_ref, tau, and
-  mode (an integer, named by cosim.export.interface.MODES). The controller FMU computes in
-  doStep(t_k) what the scenario's controller computes at t_k, and shows it at t_k+1: its row at
-  t_k is the scenario controller's of t_k-1 (its start values at t = 0; README, "Any SSP system
-  in our master"). Nothing is shifted back: the metrics are those of the system as it ran, the
-  true position at t_k against the reference the controller shows at t_k;
+- /planner is what the controller computed for t_k: x_ref, y_ref, tau, and mode (an integer,
+  named by cosim.export.interface.MODES). The controller FMU computes in doStep(t_k) what the
+  scenario's controller computes at t_k, and shows it at t_k+1 (README, "Any SSP system in our
+  master"), so the view takes the controller's row at t_k+1 for t_k: the true position at t_k
+  against the reference computed from the measurement at t_k, as in a scenario log. The last
+  row, whose step was not computed, is left out (the view ends one step before the log);
 - the scenario is the attached file (named after the system unless the file gives a name:
   `cosim export` names the system after its scenario) with the controller's settings set to the
   parameter values the SSD gave that component (as the controller FMU applies them), and the
@@ -156,11 +156,13 @@ def closed_loop(log: Log) -> ClosedLoop | None:
     n = min(len(plant_signals["t"]), len(controller_signals["t"]))  # a cut log may end one row apart
     if not np.array_equal(plant_signals["t"][:n], controller_signals["t"][:n]):
         raise LogError(f"the channels of {plant} and {controller} do not hold the same times")
+    computed = {f: controller_signals[f][1:n] for f in ("x_ref", "y_ref", "tau", "mode")}  # row k + 1: step k's
     view = Log(
-        signals={"/plant": {f: plant_signals[f][:n] for f in ("t", *PLANT_FIELDS)},
-                 "/planner": {**{f: controller_signals[f][:n] for f in ("x_ref", "y_ref", "tau")},
-                              "mode": _modes(controller, controller_signals, n)}},
-        log_times={"/plant": log.log_times[f"/{plant}"][:n], "/planner": log.log_times[f"/{controller}"][:n]},
+        signals={"/plant": {f: plant_signals[f][:n - 1] for f in ("t", *PLANT_FIELDS)},
+                 "/planner": {**{f: computed[f] for f in ("x_ref", "y_ref", "tau")},
+                              "mode": _modes(controller, {"t": controller_signals["t"][1:n], "mode": computed["mode"]},
+                                             n - 1)}},
+        log_times={"/plant": log.log_times[f"/{plant}"][:n - 1], "/planner": log.log_times[f"/{plant}"][:n - 1]},
         metadata={"scenario": to_record(scenario)})
     return ClosedLoop(controller, plant, scenario.name, view)
 

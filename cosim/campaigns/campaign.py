@@ -12,6 +12,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import hashlib
+import heapq
 import json
 import math
 import os
@@ -20,10 +21,12 @@ import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
+from array import array
 from pathlib import Path
 
 import numpy as np
 
+from cosim.campaigns.bounds import collision_upper_bound
 from cosim.errors import require
 from cosim.fmi.fmu import Fmu
 from cosim.analysis.metrics import Metrics, compute
@@ -140,6 +143,10 @@ def drawn_values(campaign_seed: int, index: int, varies: list[Vary]) -> dict:
 def run_scenario(base: Scenario, campaign_seed: int, index: int, varies: list[Vary]) -> tuple[Scenario, dict]:
     """The scenario of run `index` and the values drawn for it (ScenarioError if they are invalid)."""
     drawn = drawn_values(campaign_seed, index, varies)
+    if not varies:  # only the seeds: the base, valid, with its seeds replaced (no need to check it again)
+        return dataclasses.replace(
+            base, disturbance=dataclasses.replace(base.disturbance, seed=drawn["disturbance.seed"]),
+            noise=dataclasses.replace(base.noise, seed=drawn["noise.seed"])), drawn
     data = plain(to_dict(base))
     if "start" not in data and "start." in " ".join(drawn):
         x, y = base.start_position()
@@ -195,8 +202,9 @@ def _fmu_file(fmu) -> Path:
 
 
 def record(scenario: Scenario, fmu) -> tuple[Log, dict]:
-    """Run a scenario with no log file: its signals in memory, and its wall times (kept out of
-    the deterministic results): the controllers' median and mean us per step, the loop's seconds."""
+    """Run a scenario in the master with no log file: its signals in memory, and its wall times
+    (kept out of the deterministic results): the controllers' median and mean us per step, the
+    loop's seconds."""
     folder = _private_folder()  # first: a forked worker starts afresh there
     path = str(_fmu_file(fmu))
     if path not in _instances:
@@ -210,28 +218,52 @@ def record(scenario: Scenario, fmu) -> tuple[Log, dict]:
     return recorder.log, {"median": float(np.median(micros)), "mean": float(np.mean(micros)), "loop_s": loop_s}
 
 
-def simulate(scenario: Scenario, fmu) -> tuple[dict, dict]:
-    """Run a scenario with no log file: its metrics, and its wall times (see record)."""
-    log, timing = record(scenario, fmu)
-    return compute(log).as_dict(), timing
+def record_native(scenario: Scenario) -> tuple[Log, dict]:
+    """Run a scenario's closed loop compiled (cosim.native.engine): its signals in memory and
+    its loop's seconds (the controllers are not timed apart there)."""
+    from cosim.native import engine
+
+    started = time.perf_counter()
+    log = engine.record(scenario, plant_parameters(scenario))
+    return log, {"median": float("nan"), "mean": float("nan"), "loop_s": time.perf_counter() - started}
 
 
 FAILED_TIMING = {"median": float("nan"), "mean": float("nan"), "loop_s": 0.0}
+ENGINES = ("native", "master")
 
 
-def run_task(task) -> tuple[dict, dict]:
-    """One campaign run: (plain-data base scenario, campaign seed, index, varies, FMU path or
-    bytes) -> (its row of the table, the controllers' median and mean us per step). A run that
-    fails (a drawn value the scenario refuses, a block or the FMU failing, a diverging loop)
-    is a row too, with its `error`; its metrics are NaN."""
-    base, campaign_seed, index, varies, fmu = task
-    drawn = drawn_values(campaign_seed, index, varies)
+@dataclasses.dataclass(frozen=True)
+class Plan:
+    """What every run of a campaign shares: the base scenario (as plain data), the campaign
+    seed, the values drawn, the engine, and for the master the plant FMU (a path, or its bytes
+    for Dask workers)."""
+
+    base: dict
+    seed: int
+    varies: tuple[Vary, ...] = ()
+    engine: str = "native"
+    fmu: object = None
+
+
+def run_one(plan: Plan, index: int, base: Scenario | None = None) -> tuple[dict, dict]:
+    """One run: its row of the table (the values drawn, its error, its metrics) and its wall
+    times. A run that fails (a drawn value the scenario refuses, a block or the FMU failing, a
+    diverging loop) is a row too, with its `error`; its metrics are NaN. base: the plan's base
+    scenario, when the caller has read it already."""
+    drawn = drawn_values(plan.seed, index, list(plan.varies))
     try:
-        scenario, drawn = run_scenario(from_dict(base), campaign_seed, index, varies)
-        metrics, micros = simulate(scenario, fmu)
+        scenario, drawn = run_scenario(base or from_dict(plan.base), plan.seed, index, list(plan.varies))
+        log, timing = record_native(scenario) if plan.engine == "native" else record(scenario, plan.fmu)
+        metrics = compute(log, scenario).as_dict()
     except Exception as error:  # every failure of one run becomes its row: the campaign goes on
         return failed_row(index, drawn, f"{type(error).__name__}: {error}"), dict(FAILED_TIMING)
-    return {"run": index, **drawn, "error": "", **metrics}, micros
+    return {"run": index, **drawn, "error": "", **metrics}, timing
+
+
+def run_chunk(plan: Plan, indices: list[int]) -> list[tuple[dict, dict]]:
+    """Several runs in one task of a worker (local process or Dask), the base read once."""
+    base = from_dict(plan.base)
+    return [run_one(plan, index, base) for index in indices]
 
 
 def failed_row(index: int, drawn: dict, error: str) -> dict:
@@ -243,140 +275,228 @@ def failed_row(index: int, drawn: dict, error: str) -> dict:
 METRIC_NAMES = [f.name for f in dataclasses.fields(Metrics)]
 
 
-# -- the campaign --------------------------------------------------------------------------
+def columns(plan: Plan) -> list[str]:
+    """The table's columns: the run, the values drawn, the error, the metrics."""
+    return ["run", *drawn_values(plan.seed, 0, list(plan.varies)), "error", *METRIC_NAMES]
 
 
-def tasks(base: Scenario, runs: int, campaign_seed: int, varies: list[Vary], fmu) -> list:
-    data = plain(to_dict(base))
-    return [(data, campaign_seed, i, list(varies), fmu) for i in range(runs)]
+# -- running the runs, in run order ---------------------------------------------------------
 
 
-def run_local(task_list: list, workers: int, progress=None) -> list[tuple[dict, dict]]:
-    """The runs on `workers` local processes (1: in this process), in run order. A worker
-    process that dies takes no other run with it: the pool is started again, and the run that
-    was going when it died is tried alone; if it kills its worker again, it is a failed row."""
+def chunks(indices, size: int):
+    """The run indices in consecutive chunks of `size`."""
+    chunk = []
+    for index in indices:
+        chunk.append(index)
+        if len(chunk) == size:
+            yield chunk
+            chunk = []
+    if chunk:
+        yield chunk
+
+
+def run_local(plan: Plan, indices, workers: int, chunk: int = 1):
+    """The runs on `workers` local processes (1: in this process), yielded in run order as
+    they finish; at most 2 chunks per worker are out at a time, so that a caller that stops
+    early (a campaign run until a bound) wastes little, and memory stays flat. A worker process
+    that dies takes no other run with it: the pool is started again, and the runs of the chunk
+    that was going when it died are tried one by one, each alone; one that kills its worker
+    again is a failed row."""
     if workers <= 1:
-        results = []
-        for task in task_list:
-            results.append(run_task(task))
-            if progress:
-                progress(1)
-        return results
-    results: dict[int, tuple[dict, dict]] = {}
-    remaining = list(task_list)
-    while remaining:
+        for index in indices:
+            yield run_one(plan, index)
+        return
+    pending = chunks(indices, chunk)
+    retry: list[list[int]] = []  # chunks to run again, one run each, after a worker died
+    while True:
+        pool = ProcessPoolExecutor(max_workers=workers, initializer=_worker_start)
+        out: list = []  # (chunk, future), in run order
         try:
-            with ProcessPoolExecutor(max_workers=workers) as pool:
-                chunk = max(1, len(remaining) // (20 * workers))
-                for task, result in zip(remaining, pool.map(run_task, remaining, chunksize=chunk)):
-                    results[task[2]] = result
-                    if progress:
-                        progress(1)
-            remaining = []
-        except BrokenProcessPool:
-            remaining = [task for task in remaining if task[2] not in results]
-            suspect, remaining = remaining[0], remaining[1:]
-            results[suspect[2]] = _alone(suspect)
-            if progress:
-                progress(1)
-    return [results[task[2]] for task in task_list]
+            while True:
+                while len(out) < 2 * workers:
+                    next_chunk = retry.pop(0) if retry else next(pending, None)
+                    if next_chunk is None:
+                        break
+                    out.append((next_chunk, pool.submit(run_chunk, plan, next_chunk)))
+                if not out:
+                    pool.shutdown()
+                    return
+                done_chunk, future = out.pop(0)
+                try:
+                    results = future.result()
+                except BrokenProcessPool:  # every run out is run again, one by one, in order
+                    retry = [[i] for c in [done_chunk, *(c for c, _ in out)] for i in c] + retry
+                    break
+                yield from results
+        except BaseException:
+            _stop(pool)
+            raise
+        _stop(pool)
+        if retry and len(retry[0]) == 1:
+            suspect = retry.pop(0)[0]
+            yield _alone(plan, suspect)
 
 
-def _alone(task) -> tuple[dict, dict]:
+def _worker_start() -> None:
+    """A worker process ends quietly when the campaign stops it (SIGTERM), whatever handler it
+    inherited from the command line (which turns SIGTERM into an exception, for runs)."""
+    import signal
+
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def _stop(pool: ProcessPoolExecutor) -> None:
+    """Shut a pool down now: its queued chunks cancelled, its worker processes ended."""
+    processes = list(getattr(pool, "_processes", {}).values())  # the executor has no public way to end them
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+
+
+def _alone(plan: Plan, index: int) -> tuple[dict, dict]:
     """A run in a process of its own: its row, or a failed row if that process dies."""
     try:
-        with ProcessPoolExecutor(max_workers=1) as pool:
-            return pool.submit(run_task, task).result()
+        with ProcessPoolExecutor(max_workers=1, initializer=_worker_start) as pool:
+            return pool.submit(run_one, plan, index).result()
     except BrokenProcessPool:
-        return failed_row(task[2], {}, "the worker process died during this run"), dict(FAILED_TIMING)
+        return failed_row(index, {}, "the worker process died during this run"), dict(FAILED_TIMING)
 
 
-def _run_chunk(chunk: list, fmu) -> list[tuple[dict, dict]]:
-    """Several runs in one Dask task (the FMU as bytes, scattered once to every worker)."""
-    return [run_task((*task[:4], fmu)) for task in chunk]
+def _run_dask_chunk(plan: Plan, indices: list[int], fmu) -> list[tuple[dict, dict]]:
+    """A chunk on a Dask worker, the plant FMU (master engine) scattered once as bytes."""
+    return run_chunk(dataclasses.replace(plan, fmu=fmu), indices)
 
 
-def run_dask(task_list: list, address: str, workers: int, progress=None) -> tuple[list[tuple[dict, dict]], int]:
+def run_dask(plan: Plan, indices, address: str, workers: int, chunk: int = 1):
     """The runs on a dask.distributed cluster (`local`: a LocalCluster of `workers` processes),
-    in run order, and the number of workers the cluster has. The runs go in chunks of about
-    1/20 of a worker's share, so that the scheduler's cost per task does not count per run."""
+    yielded in run order; the first item yielded is the number of workers the cluster has.
+    At most 2 chunks per worker are out at a time."""
     distributed = require("dask.distributed", "dask", "--dask")
-    Client, LocalCluster, as_completed = distributed.Client, distributed.LocalCluster, distributed.as_completed
-
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                           dashboard_address=None) if address == "local" else None
-    client = Client(cluster if cluster is not None else address)
+    cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                       dashboard_address=None) if address == "local" else None
+    client = distributed.Client(cluster if cluster is not None else address)
     try:
         n_workers = len(client.scheduler_info()["workers"]) or workers
-        size = max(1, len(task_list) // (20 * n_workers))
-        chunks = [task_list[i:i + size] for i in range(0, len(task_list), size)]
-        shared = client.scatter(Path(task_list[0][4]).read_bytes(), broadcast=True)
-        futures = client.map(_run_chunk, chunks, fmu=shared, pure=False)
-        of_chunk = {future.key: chunk for future, chunk in zip(futures, chunks)}
-        results = {}
-        for future in as_completed(futures):
+        yield n_workers
+        shared = client.scatter(Path(plan.fmu).read_bytes(), broadcast=True) if plan.engine == "master" else None
+        pending = chunks(indices, chunk)
+        out: list = []
+        while True:
+            while len(out) < 2 * n_workers:
+                next_chunk = next(pending, None)
+                if next_chunk is None:
+                    break
+                out.append((next_chunk, client.submit(_run_dask_chunk, plan, next_chunk, shared, pure=False)))
+            if not out:
+                return
+            done_chunk, future = out.pop(0)
             try:
-                done = future.result()
+                results = future.result()
             except Exception as error:  # the worker died (KilledWorker...): one failed row per run of the chunk
-                done = [(failed_row(task[2], {}, f"the Dask worker failed: {type(error).__name__}: {error}"),
-                         dict(FAILED_TIMING)) for task in of_chunk[future.key]]
-            for row, micros in done:
-                results[row["run"]] = (row, micros)
-            if progress:
-                progress(len(done))
-        return [results[task[2]] for task in task_list], n_workers
+                results = [(failed_row(i, {}, f"the Dask worker failed: {type(error).__name__}: {error}"),
+                            dict(FAILED_TIMING)) for i in done_chunk]
+            yield from results
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
 
 
-def worst_runs(results: list[dict], count: int) -> list[int]:
-    """The failed runs, the runs that collided, and the `count` worst by clearance (by max
-    tracking error without obstacles)."""
-    failed = [r["run"] for r in results if r["collision"] or r["error"]]
-    finite = [r for r in results if math.isfinite(r["min_clearance_m"])]
-    if finite:
-        ranked = sorted(finite, key=lambda r: (r["min_clearance_m"], r["run"]))
-    else:
-        ranked = sorted(results, key=lambda r: (-r["max_error_m"], r["run"]))
-    worst = [r["run"] for r in ranked[:count]]
-    return sorted(set(failed) | set(worst))
+# -- what a campaign keeps of its rows --------------------------------------------------------
 
 
-def summary(results: list[dict], micros: list[dict]) -> dict:
-    """Counts and figures of a campaign; a failed run is no success, and its NaN metrics are
-    left out of the figures."""
-    clearance = np.array([r["min_clearance_m"] for r in results])
-    rms = np.array([r["rms_error_m"] for r in results])
-    finite = clearance[np.isfinite(clearance)]
-    rms = rms[np.isfinite(rms)]
-    ran = [m for m in micros if math.isfinite(m["median"])]
-    return {
-        "runs": len(results),
-        "success_rate": float(np.mean([not (r["collision"] or r["error"]) for r in results])),
-        "collisions": int(sum(r["collision"] for r in results)),
-        "failed": int(sum(bool(r["error"]) for r in results)),
-        "worst_clearance_m": float(finite.min()) if finite.size else None,
-        "p5_clearance_m": float(np.percentile(finite, 5)) if finite.size else None,
-        "median_clearance_m": float(np.median(finite)) if finite.size else None,
-        "median_rms_error_m": float(np.median(rms)) if rms.size else None,
-        "p95_rms_error_m": float(np.percentile(rms, 95)) if rms.size else None,
-        "worst_max_error_m": float(np.nanmax([r["max_error_m"] for r in results])) if rms.size else None,
-        "ctrl_median_us": float(np.median([m["median"] for m in ran])) if ran else None,
-        "ctrl_mean_us": float(np.mean([m["mean"] for m in ran])) if ran else None,
-    }
+class Tally:
+    """A campaign's rows as they come, kept as counts and one number per run for each figure
+    of the summary (not the rows: they go to the table's file), so that memory grows by a few
+    bytes per run; and the runs to log again."""
+
+    def __init__(self, keep_worst: int = 0):
+        self.keep_worst = keep_worst
+        self.runs = self.collisions = self.failed = 0
+        self.clearance, self.rms, self.max_error = array("d"), array("d"), array("d")
+        self.ctrl_median, self.ctrl_mean, self.loop_us = array("d"), array("d"), array("d")
+        self.flagged: list[int] = []  # the failed runs and those that collided
+        self._worst: list = []  # a heap of the keep_worst smallest clearances (or largest errors): (-key, -run)
+
+    def add(self, row: dict, timing: dict, steps: int) -> None:
+        self.runs += 1
+        failed, collided = bool(row["error"]), bool(row["collision"])
+        self.failed += failed
+        self.collisions += collided
+        if failed or collided:
+            self.flagged.append(row["run"])
+        for values, value in ((self.clearance, row["min_clearance_m"]), (self.rms, row["rms_error_m"]),
+                              (self.max_error, row["max_error_m"]), (self.ctrl_median, timing["median"]),
+                              (self.ctrl_mean, timing["mean"])):
+            values.append(value)
+        if not failed:
+            self.loop_us.append(timing["loop_s"] / steps * 1e6)
+        finite = math.isfinite(row["min_clearance_m"])
+        key = row["min_clearance_m"] if finite else -row["max_error_m"]
+        if self.keep_worst and not math.isnan(key):
+            item = (finite, -key, -row["run"])  # a finite clearance outranks an error: obstacles first
+            if len(self._worst) < self.keep_worst:
+                heapq.heappush(self._worst, item)
+            else:
+                heapq.heappushpop(self._worst, item)
+
+    @property
+    def completed(self) -> int:
+        """The runs that ran to their end (failed runs are not among them)."""
+        return self.runs - self.failed
+
+    def bound(self) -> float:
+        """The exact 95 % upper bound on the collision probability over the completed runs."""
+        return collision_upper_bound(self.collisions, self.completed)
+
+    def kept(self) -> list[int]:
+        """The runs to log again: the failed ones, those that collided, and the keep_worst worst
+        by clearance (by max tracking error where no run had an obstacle)."""
+        worst = [-run for _, _, run in self._worst]
+        return sorted(set(self.flagged) | set(worst))
+
+    def summary(self) -> dict:
+        """Counts and figures of the campaign; a failed run is no success, and its NaN metrics
+        are left out of the figures."""
+        def finite(values):
+            values = np.frombuffer(values, dtype=float) if len(values) else np.array([])
+            return values[np.isfinite(values)]
+
+        clearance, rms, errors = finite(self.clearance), finite(self.rms), finite(self.max_error)
+        medians, means, loops = finite(self.ctrl_median), finite(self.ctrl_mean), finite(self.loop_us)
+        return {
+            "runs": self.runs,
+            "completed": self.completed,
+            "success_rate": (self.runs - self.collisions - self.failed) / self.runs if self.runs else float("nan"),
+            "collisions": self.collisions,
+            "failed": self.failed,
+            "collision_upper_bound_95": self.bound() if self.completed else None,
+            "worst_clearance_m": float(clearance.min()) if clearance.size else None,
+            "p5_clearance_m": float(np.percentile(clearance, 5)) if clearance.size else None,
+            "median_clearance_m": float(np.median(clearance)) if clearance.size else None,
+            "median_rms_error_m": float(np.median(rms)) if rms.size else None,
+            "p95_rms_error_m": float(np.percentile(rms, 95)) if rms.size else None,
+            "worst_max_error_m": float(errors.max()) if errors.size else None,
+            "ctrl_median_us": float(np.median(medians)) if medians.size else None,
+            "ctrl_mean_us": float(np.mean(means)) if means.size else None,
+            "loop_median_us_per_step": float(np.median(loops)) if loops.size else None,
+        }
 
 
-def write_table(results: list[dict], path: Path) -> None:
-    """The table, one row per run; the columns of every row (a run that failed before its values
-    were drawn lacks them: empty cells)."""
-    fields = list(dict.fromkeys(name for row in results for name in row))
-    with open(path, "w", newline="") as stream:
-        writer = csv.DictWriter(stream, fieldnames=fields, restval="")
-        writer.writeheader()
-        for row in results:
-            writer.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
+class Table:
+    """The campaign's table, one row per run written as it comes (in run order)."""
+
+    def __init__(self, path: Path, fields: list[str]):
+        self.stream = open(path, "w", newline="")
+        self.writer = csv.DictWriter(self.stream, fieldnames=fields, restval="", extrasaction="ignore")
+        self.writer.writeheader()
+
+    def add(self, row: dict) -> None:
+        self.writer.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
+
+    def close(self) -> None:
+        self.stream.close()
 
 
 def read_table(path: Path) -> list[dict]:

@@ -37,8 +37,41 @@ def _metres(value) -> str:
     return "-" if value is None else f"{value:.3f} m"  # None: no obstacle in any run
 
 
+def _engine(args, base) -> str:
+    """The engine the runs go on: native where it applies, unless --engine master; one line on
+    stderr where native was asked for (or is the default) and does not apply."""
+    from cosim.native.engine import not_native
+
+    if args.engine == "master":
+        return "master"
+    reason = not_native(base, fmu_given=args.fmu is not None)
+    if reason is None:
+        return "native"
+    if args.engine == "native":
+        raise UsageError(f"--engine native: {reason}")
+    progress(f"campaign: {reason}: the runs go on the master")
+    return "master"
+
+
+def _chunk(engine: str, runs: int, workers: int) -> int:
+    """Runs per task: native runs cost about a millisecond, so many go together; a master run
+    costs tens of milliseconds. Small enough that --until-bound stops near its run."""
+    per_task = 64 if engine == "native" else 4
+    return max(1, min(per_task, runs // (8 * workers) or 1))
+
+
+def _verdict(tally) -> str:
+    bound = tally.bound()
+    if not tally.completed:
+        return "no completed run: no bound"
+    return (f"collision probability <= {bound:.2g} (95 %), {tally.collisions} collisions in "
+            f"{tally.completed:,} completed runs".replace(",", " ") + (f" ({tally.failed} failed runs not counted)"
+                                                                     if tally.failed else ""))
+
+
 def command_campaign(args) -> int:
     from cosim.campaigns import campaign
+    from cosim.campaigns.bounds import runs_for_bound
 
     if args.runs < 1:
         raise UsageError(f"--runs {args.runs}: must be at least 1")
@@ -46,6 +79,8 @@ def command_campaign(args) -> int:
         raise UsageError(f"--workers {args.workers}: must be at least 1")
     if args.keep_worst < 0:
         raise UsageError(f"--keep-worst {args.keep_worst}: must be 0 or more")
+    if args.until_bound is not None and not 0.0 < args.until_bound < 1.0:
+        raise UsageError(f"--until-bound {args.until_bound}: must be a probability in (0, 1)")
     try:
         varies = [campaign.Vary.parse(v) for v in args.vary or ()]
     except ValueError as error:
@@ -59,29 +94,57 @@ def command_campaign(args) -> int:
         from cosim.errors import require
 
         require("dask.distributed", "dask", "--dask")
+    engine = _engine(args, base)
     from tqdm import tqdm
 
     from cosim.loop.run import run
     from fmu_plant.build import cached_fmu
 
     fmu = args.fmu or cached_fmu(base.simulation.fmi_version, log=progress)
-    task_list = campaign.tasks(base, args.runs, args.seed, varies, fmu)
+    if engine == "native":
+        from cosim.native.build import cached_library
+
+        cached_library(log=progress)  # built once here, not by every worker at once
+    plan = campaign.Plan(campaign.plain(campaign.to_dict(base)), args.seed, tuple(varies), engine,
+                         str(fmu) if engine == "master" else None)
+    chunk = _chunk(engine, args.runs, args.workers)
+    out.mkdir(parents=True, exist_ok=True)
+    table = campaign.Table(out / "runs.csv", campaign.columns(plan))
+    tally = campaign.Tally(args.keep_worst)
+    stop_at, ended = args.runs, f"--runs {args.runs} reached"
+    needed: dict[int, int] = {}  # completed runs needed for the bound, by collisions so far
     started = time.perf_counter()
     try:
+        if args.dask:
+            results = campaign.run_dask(plan, range(args.runs), args.dask, args.workers, chunk)
+            workers = next(results)
+        else:
+            results, workers = campaign.run_local(plan, range(args.runs), args.workers, chunk), args.workers
         with tqdm(total=args.runs, unit="run", desc=base.name, file=sys.stderr, disable=args.quiet) as bar:
-            if args.dask:
-                results, workers = campaign.run_dask(task_list, args.dask, args.workers, bar.update)
-            else:
-                results, workers = campaign.run_local(task_list, args.workers, bar.update), args.workers
+            for row, timing in results:
+                table.add(row)
+                tally.add(row, timing, base.n_steps + 1)
+                bar.update(1)
+                if tally.runs % 500 == 0 or tally.runs == args.runs:
+                    bar.set_postfix_str(f"{tally.runs / (time.perf_counter() - started):.0f} runs/s, "
+                                        f"bound {tally.bound():.2g}", refresh=False)
+                if args.until_bound is not None:
+                    if tally.collisions not in needed:
+                        needed[tally.collisions] = runs_for_bound(tally.collisions, args.until_bound, cap=args.runs)
+                    stop_at = min(args.runs, needed[tally.collisions] + tally.failed)
+                if tally.runs >= stop_at:
+                    if stop_at < args.runs:
+                        ended = f"the bound fell below {args.until_bound:g} after {tally.runs} runs"
+                    results.close()
+                    break
     finally:
+        table.close()
         campaign.release()  # the runs made in this process: their FMU instances and extracted files
     elapsed = time.perf_counter() - started
-    out.mkdir(parents=True, exist_ok=True)
-    rows, micros = [r for r, _ in results], [m for _, m in results]
-    campaign.write_table(rows, out / "runs.csv")
-    kept = campaign.worst_runs(rows, args.keep_worst)
+    if args.until_bound is not None and tally.runs == args.runs and tally.bound() >= args.until_bound:
+        ended = f"--runs {args.runs} reached before the bound fell below {args.until_bound:g}"
     logs = []
-    for index in kept:  # again, with full logging; a run that fails keeps its log with the error
+    for index in tally.kept():  # again, in the master with full logging; a failed run keeps its error
         try:
             scenario, _ = campaign.run_scenario(base, args.seed, index, varies)
         except ScenarioError:
@@ -93,22 +156,23 @@ def command_campaign(args) -> int:
             pass  # the log is finished, with its `error` record
         logs.append(f"logs/{log.name}")
     data = {"scenario": base.name, "seed": args.seed, "vary": [dataclasses.asdict(v) for v in varies],
-            **campaign.summary(rows, micros), "wall_s": round(elapsed, 3), "runs_per_s": round(args.runs / elapsed, 2),
-            "workers": workers, "engine": f"dask {args.dask}" if args.dask else "local processes",
-            "kept_logs": logs}
+            **tally.summary(), "ended": ended, "wall_s": round(elapsed, 3),
+            "runs_per_s": round(tally.runs / elapsed, 2), "engine": engine,
+            "where": f"dask {args.dask}" if args.dask else "local processes", "workers": workers, "kept_logs": logs}
     campaign.write_summary(data, out / "summary.json")
-    print(f"{base.name}: {args.runs} runs in {elapsed:.1f} s ({args.runs / elapsed:.1f} runs/s, "
-          f"{data['engine']}, {workers} worker(s))")
+    print(f"{base.name}: {tally.runs} runs in {elapsed:.1f} s ({tally.runs / elapsed:.1f} runs/s, {engine} engine, "
+          f"{data['where']}, {workers} worker(s)); {ended}")
+    print(f"  {_verdict(tally)}")
     print(f"  success rate {data['success_rate']:.1%} ({data['collisions']} collisions, {data['failed']} failed runs); "
           f"worst clearance {_metres(data['worst_clearance_m'])}, p5 {_metres(data['p5_clearance_m'])}")
     if data["median_rms_error_m"] is not None:
-        print(f"  RMS error median {data['median_rms_error_m']:.3f} m, p95 {data['p95_rms_error_m']:.3f} m; "
-              f"controllers {data['ctrl_median_us']:.1f} us/step (median)")
+        print(f"  RMS error median {data['median_rms_error_m']:.3f} m, p95 {data['p95_rms_error_m']:.3f} m")
     print(f"  table {out / 'runs.csv'}, summary {out / 'summary.json'}, {len(logs)} logs kept in {out / 'logs'}")
-    for r in rows:
-        if r["error"]:
-            print(f"cosim: run {r['run']} failed: {r['error']}", file=sys.stderr)
-    return 1 if data["failed"] else 0
+    if tally.failed:
+        for r in campaign.read_table(out / "runs.csv"):
+            if r["error"]:
+                print(f"cosim: run {r['run']} failed: {r['error']}", file=sys.stderr)
+    return 1 if tally.failed else 0
 
 
 def add_commands(commands) -> None:
@@ -137,4 +201,11 @@ def add_commands(commands) -> None:
     campaign.add_argument("--overwrite", action="store_true",
                           help="replace the output of an earlier campaign in the folder (refused without it)")
     campaign.add_argument("--fmu", type=Path, metavar="FILE", help=FMU_HELP)
+    campaign.add_argument("--engine", choices=("native", "master"),
+                          help="native: each run's closed loop compiled (the plant's model and the C controllers), "
+                               "the default where it applies (every controller but NMPC, the bundled plant); master: "
+                               "the co-simulation master with the Python controllers and the plant FMU")
+    campaign.add_argument("--until-bound", type=float, metavar="P",
+                          help="stop once the exact 95 %% upper bound on the collision probability is below P "
+                               "(at most --runs runs)")
     campaign.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -1,6 +1,7 @@
-"""Build the C controllers (controllers/c/) into a shared library with the system C compiler,
-cached by a digest of the sources, the flags and the compiler, in the cache of the plant FMU's
-builds ($DUBINS_COSIM_CACHE, else ~/.cache/dubins-cosim).
+"""Build the C controllers (controllers/c/), with the plant's model (fmu_plant/c/model.c) and
+the compiled closed loop (cosim/native/closed_loop.c) of the native campaign engine, into one
+shared library with the system C compiler, cached by a digest of the sources, the flags and the
+compiler, in the cache of the plant FMU's builds ($DUBINS_COSIM_CACHE, else ~/.cache/dubins-cosim).
 
     python -m cosim.native.build        # prints the library's path, building it if needed
 """
@@ -18,8 +19,11 @@ from pathlib import Path
 
 import controllers
 from fmu_plant.build import cache_root
+from fmu_plant.model_description import C_SOURCES as PLANT_SOURCES
 
 C_SOURCES = Path(controllers.__file__).parent / "c"
+LOOP_SOURCES = Path(__file__).parent  # closed_loop.c, closed_loop.h
+FOLDERS = (C_SOURCES, PLANT_SOURCES, LOOP_SOURCES)
 # C99; no fused multiply-add (the Python rounds every product); sin and cos left as calls
 # (gcc would otherwise merge a sin and a cos of one angle into sincos, equal in glibc but
 # not what the Python calls); libm for the rest.
@@ -33,7 +37,12 @@ class NativeBuildError(RuntimeError):
 
 
 def sources() -> list[Path]:
-    return sorted(C_SOURCES.glob("*.c"))
+    """The controllers' C files, the plant's model (not its FMI layers) and the closed loop."""
+    return [*sorted(C_SOURCES.glob("*.c")), PLANT_SOURCES / "model.c", LOOP_SOURCES / "closed_loop.c"]
+
+
+def headers() -> list[Path]:
+    return [*sorted(C_SOURCES.glob("*.h")), PLANT_SOURCES / "model.h", LOOP_SOURCES / "closed_loop.h"]
 
 
 def compiler() -> str:
@@ -55,7 +64,7 @@ def source_key(cc: str) -> str:
     """A digest of what the library is built from: the C sources and headers, the flags, the
     compiler and this builder."""
     digest = hashlib.sha256(" ".join((cc, _compiler_identity(cc), *FLAGS)).encode())
-    for path in sorted(C_SOURCES.glob("*.[ch]")):
+    for path in [*sources(), *headers()]:
         digest.update(path.name.encode() + path.read_bytes())
     digest.update(Path(__file__).read_bytes())
     return digest.hexdigest()[:16]
@@ -67,7 +76,8 @@ def build_library(out: Path, cc: str | None = None) -> Path:
     out.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="dubins-native-", dir=out.parent) as temp:
         partial = Path(temp) / out.name
-        command = [cc, *FLAGS, "-o", str(partial), *map(str, sources()), "-lm"]
+        includes = [f"-I{folder}" for folder in FOLDERS]
+        command = [cc, *FLAGS, *includes, "-o", str(partial), *map(str, sources()), "-lm"]
         result = subprocess.run(command, capture_output=True, text=True)
         if result.returncode != 0:
             tail = "\n".join((result.stdout + result.stderr).strip().splitlines()[-30:])

@@ -111,12 +111,15 @@ def _table() -> list[Setting]:
 
 SETTINGS: list[Setting] = _table()
 BY_NAME = {s.name: s for s in SETTINGS}
+# the settings of obstacle i (a scenario with fewer obstacles gives none of them)
+_GENERAL = [s for s in SETTINGS if not s.name.startswith("obstacle[")]
+_OBSTACLE = [[s for s in SETTINGS if s.name.startswith(f"obstacle[{i}].")] for i in range(MAX_OBSTACLES)]
 
 
 def values(scenario) -> dict[str, float | int | bool]:
     """The settings that the scenario gives, by name (the others keep the C defaults)."""
     found = {}
-    for setting in SETTINGS:
+    for setting in [*_GENERAL, *(s for group in _OBSTACLE[:len(scenario.obstacles)] for s in group)]:
         value = setting.read(scenario)
         if value is not None:
             found[setting.name] = value
