@@ -104,13 +104,13 @@ def seen(viewer, logs, tmp_path_factory):
 def report(capsys, name: str, view: dict, empty: dict, without_scene: dict) -> None:
     """Print the measures (in % of the drawing area) beside the calibration ones, and the screenshots."""
     with capsys.disabled():
-        print(f"\nviewer, {name} log: {len(view['problems'])} problems; screenshots: {view['shot']}"
+        print(f"\nviewer, {name}: {len(view['problems'])} problems; screenshots: {view['shot']}"
               + (f" {view['shot after seek']}" if "after seek" in view else ""))
-        for when in ("at open", "after seek"):
-            if when in view:
-                print(f"  {when}: " + ", ".join(
-                    f"{panel_id} {100 * view[when][panel_id]:.3f} (empty {100 * empty[when][panel_id]:.3f}, "
-                    f"without scene {100 * without_scene[when][panel_id]:.3f})" for panel_id in layout_panels(LAYOUT)))
+        for panel_id in layout_panels(LAYOUT):
+            print(f"  {panel_id:24}" + "".join(
+                f" {when} {100 * view[when][panel_id]:6.3f} % (empty {100 * empty[when][panel_id]:.3f},"
+                f" without scene {100 * without_scene[when][panel_id]:.3f})"
+                for when in ("at open", "after seek") if when in view))
 
 
 def not_drawn(view: dict, empty: dict, without_scene: dict, when: str, panel_ids=None) -> list[str]:
