@@ -118,12 +118,12 @@ def not_drawn(view: dict, empty: dict, without_scene: dict, when: str, panel_ids
     "after seek"), one line each."""
     failing = []
     for panel_id in panel_ids or layout_panels(LAYOUT):
-        references = [empty[when][panel_id]]
+        references = {"on the empty log": empty[when][panel_id]}
         if panel_type(panel_id) == "3D":
-            references.append(without_scene[when][panel_id])
-        if not drawn(view[when][panel_id], *references):
+            references["without the scene"] = without_scene[when][panel_id]
+        if not drawn(view[when][panel_id], *references.values()):
             failing.append(f"{panel_id}: {100 * view[when][panel_id]:.3f} % of its area colored, "
-                           f"empty {', '.join(f'{100 * r:.3f} %' for r in references)}")
+                           + ", ".join(f"{100 * r:.3f} % {label}" for label, r in references.items()))
     return failing
 
 
