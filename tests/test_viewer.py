@@ -1,9 +1,9 @@
 """The project's logs in Foxglove Studio's open-source app, in a real headless browser: what a user
 sees with the project's layout (tests/viewer/, its README says how).
 
-A fresh log of heol_nominal, with cosim/layout.json (what `cosim layout` writes), must open with
-no problem, list every channel with its schema name, draw every panel of the layout with data,
-and still show the 3D scene after a seek to 12 s.
+Fresh logs of heol_nominal (a bypass) and sync_on (a synchronised start), with cosim/layout.json
+(what `cosim layout` writes), must open with no problem, list every channel with its schema name,
+draw every panel of the layout with data, and still show the 3D scene after a seek to 12 s.
 
 "Drawn with data" is calibrated per panel: a panel's measure (the share of colored pixels in its
 drawing area, tests/viewer/pixels.py) must exceed K times what the same panel draws, at the same
@@ -62,16 +62,18 @@ def logs(tmp_path_factory, fmus):
     """The fresh log and the logs made from it: calibration and schema forms."""
     folder = tmp_path_factory.mktemp("viewer-logs")
     run_scenario(folder, "heol_nominal", fmus)
+    run_scenario(folder, "sync_on", fmus)
     fresh = folder / "heol_nominal.mcap"
     published = rewrite_schemas(fresh, folder / "published.mcap", "published")
-    return {"fresh": fresh,
+    return {"fresh": fresh, "sync_on": folder / "sync_on.mcap",
             "published": published,
             "stub": rewrite_schemas(fresh, folder / "stub.mcap", "stub"),
             "empty": empty_like(fresh, folder / "empty.mcap"),
             "without scene": without_scene(published, folder / "published-without-scene.mcap")}
 
 
-SEEKING = ("fresh", "empty", "without scene")  # the logs also seen after a seek to SEEK_S
+SEEKING = ("fresh", "sync_on", "empty", "without scene")  # the logs also seen after a seek to SEEK_S
+FRESH = ("fresh", "sync_on")
 
 
 @pytest.fixture(scope="module")
@@ -137,25 +139,29 @@ def test_layout_names_its_panels():
 
 # -- a fresh log, with the project's layout
 
-def test_fresh_log_opens_without_problems(seen, capsys):
-    view = seen("fresh")
-    report(capsys, "fresh", view, seen("empty"), seen("without scene"))
+@pytest.mark.parametrize("name", FRESH)
+def test_fresh_log_opens_without_problems(seen, capsys, name):
+    view = seen(name)
+    report(capsys, name, view, seen("empty"), seen("without scene"))
     assert view["problems"] == [], f"the app lists problems (screenshot {view['shot']}):\n" + "\n".join(view["problems"])
 
 
-def test_fresh_log_lists_every_channel_with_its_schema(seen, logs):
-    view = seen("fresh")
-    assert sorted(view["topics"]) == channels(logs["fresh"]), f"screenshot {view['shot']}"
+@pytest.mark.parametrize("name", FRESH)
+def test_fresh_log_lists_every_channel_with_its_schema(seen, logs, name):
+    view = seen(name)
+    assert sorted(view["topics"]) == channels(logs[name]), f"screenshot {view['shot']}"
 
 
-def test_fresh_log_draws_every_panel(seen):
-    view = seen("fresh")
+@pytest.mark.parametrize("name", FRESH)
+def test_fresh_log_draws_every_panel(seen, name):
+    view = seen(name)
     failing = not_drawn(view, seen("empty"), seen("without scene"), "at open")
     assert not failing, f"panels drawn empty (screenshot {view['shot']}):\n" + "\n".join(failing)
 
 
-def test_fresh_log_3d_scene_survives_a_seek(seen):
-    view = seen("fresh")
+@pytest.mark.parametrize("name", FRESH)
+def test_fresh_log_3d_scene_survives_a_seek(seen, name):
+    view = seen(name)
     assert view["time after seek"] == pytest.approx(SEEK_S, abs=1e-6)
     three_d = [panel_id for panel_id in layout_panels(LAYOUT) if panel_type(panel_id) == "3D"]
     assert three_d, "the layout has no 3D panel"
