@@ -36,9 +36,11 @@ def main() -> None:
           f"{'ctrl [us/step]':>14} {'wall [s]':>8}")
     for name, scenario, runs in cases:
         started = time.perf_counter()
-        results = campaign.run_local(campaign.tasks(scenario, runs, 0, [], fmu), args.workers)
-        rows, micros = [r for r, _ in results], [m for _, m in results]
-        s = campaign.summary(rows, micros)
+        plan = campaign.Plan(campaign.plain(campaign.to_dict(scenario)), 0, (), "master", str(fmu))
+        tally = campaign.Tally()
+        for row, timing in campaign.run_local(plan, range(runs), args.workers, chunk=2):
+            tally.add(row, timing, scenario.n_steps + 1)
+        s = tally.summary()
         print(f"{name:<13} {runs:>5} {s['success_rate']:>8.1%} {s['worst_clearance_m']:>15.3f} "
               f"{s['median_rms_error_m']:>11.3f} {s['ctrl_mean_us']:>14.1f} {time.perf_counter() - started:>8.1f}")
 

@@ -1,80 +1,59 @@
-"""Campaign throughput, side by side in one run: N runs of heol_perturbed (no log kept) on 2
-local worker processes and on a 2-worker Dask LocalCluster, against the ideal, which is
-N x the loop time of one unlogged run / 2 (two cores doing nothing but closed loops).
+"""Campaign throughput, side by side in one run on the same draws (N runs of heol_perturbed, no
+log kept): the master with the Python controllers, the native engine (each run's closed loop
+compiled: the plant's model and the C controllers) on 2 local workers, and the native engine on
+a 2-worker Dask LocalCluster (its start included). The last line is `ratio F`: the native
+engine's runs/s on 2 local workers over the master's with the Python controllers (goal: F >= 20).
 
-The loop time of one run, measured alone in this process, moves by a third from one minute to
-the next on a shared VM; so the campaigns' own loops (each run times its Execution.run) give a
-second ideal, the sum of those loops / 2, measured under the same load as the campaign.
+    python bench/campaign_throughput.py [--runs N] [--master-runs M] [--no-dask]
 
-    python bench/campaign_throughput.py [--runs N] [--no-dask]
-
-Goals: local within 1.2x of the ideal, Dask within 1.25x of local.
+The master's runs/s is measured on M runs (fewer: they are slow), the others on N.
 """
 
 from __future__ import annotations
 
 import argparse
-import statistics
 import time
 
 from cosim.campaigns import campaign
-from cosim.cli import resolve_scenario
-from cosim.fmi.fmu import Fmu
-from cosim.log.recorder import SignalRecorder
-from cosim.loop.scenario import from_dict, load, to_record
-from cosim.loop.blocks import plant_parameters, system
-from cosim.loop.run import plant_block
+from cosim.loop.scenario import load, to_dict
+from cosim.native.build import cached_library
+from cosim.cli.checks import resolve_scenario
 from fmu_plant.build import cached_fmu
 
 
-def _loop_s(scenario, fmu, repeat: int = 20) -> float:
-    """The median wall time of the stepping loop (Execution.run) of one unlogged run, as a
-    campaign worker runs it: FMU instance reused, signals recorded in memory."""
-    instance = Fmu(fmu, instance_name="plant")
-    times = []
-    try:
-        for index in range(repeat):
-            task = campaign.tasks(scenario, index + 1, 0, [], fmu)[index]
-            run, _ = campaign.run_scenario(from_dict(task[0]), 0, index, [])
-            recorder = SignalRecorder({"scenario": to_record(run)})
-            execution = system(run, plant_block(instance, plant_parameters(run)), [recorder])
-            started = time.perf_counter()
-            execution.run()
-            times.append(time.perf_counter() - started)
-    finally:
-        instance.free()
-    return statistics.median(times[2:])
+def runs_per_s(plan, runs: int, workers: int = 2, dask: bool = False) -> float:
+    started = time.perf_counter()
+    if dask:
+        results = campaign.run_dask(plan, range(runs), "local", workers, chunk=64)
+        next(results)  # the cluster's worker count
+    else:
+        results = campaign.run_local(plan, range(runs), workers, chunk=64 if plan.engine == "native" else 4)
+    rows = [row for row, _ in results]
+    assert len(rows) == runs and not any(row["error"] for row in rows)
+    return runs / (time.perf_counter() - started)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=int, default=1000)
+    parser.add_argument("--runs", type=int, default=20_000, help="native runs (default 20000)")
+    parser.add_argument("--master-runs", type=int, default=1000, help="master runs (default 1000)")
     parser.add_argument("--no-dask", action="store_true", help="leave out the Dask LocalCluster")
     args = parser.parse_args()
     scenario, _ = load(resolve_scenario("heol_perturbed"))
     fmu = cached_fmu(scenario.simulation.fmi_version)
-    one = _loop_s(scenario, fmu)
-    ideal = args.runs * one / 2
-    engines = [("local processes, 2 workers", lambda t: campaign.run_local(t, 2))]
+    cached_library()
+    base = campaign.plain(to_dict(scenario))
+    master = campaign.Plan(base, 0, (), "master", str(fmu))
+    native = campaign.Plan(base, 0, (), "native")
+    figures = {"master, Python controllers, 2 local workers": (runs_per_s(master, args.master_runs), args.master_runs),
+               "native engine, 2 local workers": (runs_per_s(native, args.runs), args.runs)}
     if not args.no_dask:
-        engines.append(("Dask LocalCluster, 2 workers", lambda t: campaign.run_dask(t, "local", 2)[0]))
-    elapsed, loops = {}, {}
-    for label, engine in engines:
-        tasks = campaign.tasks(scenario, args.runs, 0, [], fmu)
-        started = time.perf_counter()
-        results = engine(tasks)
-        elapsed[label] = time.perf_counter() - started
-        loops[label] = sum(timing["loop_s"] for _, timing in results) / 2
-    print(f"loop of one unlogged run of heol_perturbed: {one * 1e3:.1f} ms (median in this process)")
-    print(f"{'engine':<30} {'runs':>5} {'time [s]':>9} {'runs/s':>7} {'x ideal':>8} {'x own loops':>12}")
-    print(f"{'ideal (2 cores, loops only)':<30} {args.runs:>5} {ideal:>9.1f} {args.runs / ideal:>7.1f} {1.0:>8.2f}")
-    for label, seconds in elapsed.items():
-        print(f"{label:<30} {args.runs:>5} {seconds:>9.1f} {args.runs / seconds:>7.1f} {seconds / ideal:>8.2f} "
-              f"{seconds / loops[label]:>12.2f}")
-    local = elapsed["local processes, 2 workers"]
-    print(f"local / ideal {local / ideal:.2f} (goal <= 1.20)")
-    if "Dask LocalCluster, 2 workers" in elapsed:
-        print(f"dask / local {elapsed['Dask LocalCluster, 2 workers'] / local:.2f} (goal <= 1.25)")
+        figures["native engine, Dask LocalCluster, 2 workers"] = (runs_per_s(native, args.runs, dask=True), args.runs)
+    print(f"{'engine':<46} {'runs':>7} {'runs/s':>8} {'ms/run/core':>12}")
+    for label, (rate, runs) in figures.items():
+        print(f"{label:<46} {runs:>7} {rate:>8.1f} {2000.0 / rate:>12.2f}")
+    ratio = figures["native engine, 2 local workers"][0] / figures["master, Python controllers, 2 local workers"][0]
+    print(f"ratio {ratio:.1f}")
 
 
 if __name__ == "__main__":

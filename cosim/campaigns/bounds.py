@@ -8,7 +8,7 @@ p_U at confidence c is the p at which k or fewer collisions have probability 1 -
 equivalently the c quantile of Beta(k + 1, n - k). For k = 0 it is 1 - (1 - c)^(1/n); for
 k = n it is 1.
 
-The binomial sum is computed term by term in logarithms (math.lgamma, log1p), and p_U found
+The binomial sum is computed term by term in logarithms (sums of log ratios, log1p), and p_U found
 by bisection on [k/n, 1] to the last bits of a double: no normal approximation. (A library for
 the Beta quantile was weighed: scipy is a 35 MB dependency, and mpmath's incomplete beta takes
 seconds per bound at n = 10^5; this is exact to double precision and takes microseconds. The
@@ -25,8 +25,10 @@ CONFIDENCE = 0.95
 
 
 def _log_binomials(k: int, n: int) -> np.ndarray:
-    """log C(n, j) for j = 0..k."""
-    return np.array([math.lgamma(n + 1) - math.lgamma(j + 1) - math.lgamma(n - j + 1) for j in range(k + 1)])
+    """log C(n, j) for j = 0..k, as sums of log((n - i) / (i + 1)): no cancellation of large
+    logarithms (lgamma(n + 1) is about 10^6 at n = 10^5)."""
+    i = np.arange(k, dtype=float)
+    return np.concatenate([[0.0], np.cumsum(np.log((n - i) / (i + 1.0)))])
 
 
 def binomial_cdf(k: int, n: int, p: float, log_binomials: np.ndarray | None = None) -> float:

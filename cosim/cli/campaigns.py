@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 import sys
 import time
 from pathlib import Path
@@ -60,13 +61,21 @@ def _chunk(engine: str, runs: int, workers: int) -> int:
     return max(1, min(per_task, runs // (8 * workers) or 1))
 
 
+def rounded_up(value: float, digits: int = 3) -> str:
+    """A bound shown with `digits` significant digits, rounded up: what it says stays true."""
+    if not value > 0.0:
+        return f"{value:g}"
+    scale = 10.0 ** (math.floor(math.log10(value)) - digits + 1)
+    return f"{math.ceil(value / scale - 1e-9) * scale:.{digits}g}"
+
+
 def _verdict(tally) -> str:
-    bound = tally.bound()
     if not tally.completed:
         return "no completed run: no bound"
-    return (f"collision probability <= {bound:.2g} (95 %), {tally.collisions} collisions in "
-            f"{tally.completed:,} completed runs".replace(",", " ") + (f" ({tally.failed} failed runs not counted)"
-                                                                     if tally.failed else ""))
+    bound = rounded_up(tally.bound())
+    completed = f"{tally.completed:,}".replace(",", " ")  # 13 000
+    return (f"collision probability <= {bound} (95 %), {tally.collisions} collisions in {completed} completed "
+            "runs" + (f" ({tally.failed} failed runs not counted)" if tally.failed else ""))
 
 
 def command_campaign(args) -> int:
@@ -125,9 +134,9 @@ def command_campaign(args) -> int:
                 table.add(row)
                 tally.add(row, timing, base.n_steps + 1)
                 bar.update(1)
-                if tally.runs % 500 == 0 or tally.runs == args.runs:
+                if tally.runs % 100 == 0 or tally.runs == args.runs:
                     bar.set_postfix_str(f"{tally.runs / (time.perf_counter() - started):.0f} runs/s, "
-                                        f"bound {tally.bound():.2g}", refresh=False)
+                                        f"bound {rounded_up(tally.bound(), 2)}", refresh=False)
                 if args.until_bound is not None:
                     if tally.collisions not in needed:
                         needed[tally.collisions] = runs_for_bound(tally.collisions, args.until_bound, cap=args.runs)
