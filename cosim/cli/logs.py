@@ -316,9 +316,9 @@ def add_commands(commands) -> None:
         "under it: final, min and max (of the finite values) and unit. For the closed loop of a scenario (a "
         "system of cosim export: the log holds its controller FMU's scenario) the block ends with `closed loop: "
         "CONTROLLER drives PLANT, scenario NAME` and the loop's row of the table: the scenario's metrics from the "
-        "plant's true x, y and inputs u1, u2 at each t_k and the controller's x_ref, y_ref, tau and mode as "
-        "logged at t_k, which the FMU computed at t_k-1 (not shifted back: tracking errors are the scenario "
-        "run's give or take the reference's move in one step). --csv: the table (closed loops included, their "
+        "plant's true x, y and inputs u1, u2 at each t_k and what the controller computed for t_k (x_ref, y_ref, "
+        "tau and mode, which the FMU shows at t_k+1), up to the last step but one: the scenario run's own "
+        "metrics under the same schedule. --csv: the table (closed loops included, their "
         "log the SSP log), a blank line, one record per component output: log, component, output, unit, final, "
         "min, max, steps, final_time_s. --json: the table's list or, with SSP logs, {\"runs\": the list, "
         "\"outputs\": the records}. No finite value: '-' in text, empty in CSV, null in JSON.",
