@@ -79,7 +79,7 @@ def test_no_nan_or_infinity_tokens_and_schemas_describe_the_messages(heol_log):
     units = json.loads(next(s for s in summary.schemas.values() if s.name == "dubins.plant").data)
     assert "unit: m/s" in units["properties"]["u1"]["description"]
     per_topic = {summary.channels[i].topic: n for i, n in summary.statistics.channel_message_counts.items()}
-    assert all(per_topic[topic] == 2001 for topic in [*CHANNELS, "/tf"])
+    assert all(per_topic[topic] == 2001 for topic in CHANNELS) and per_topic["/tf"] == 401  # the car every 0.05 s
     assert all(chunk.compression == "zstd" for chunk in summary.chunk_indexes)
 
 
@@ -151,7 +151,7 @@ def test_a_failing_run_leaves_a_finished_log_with_the_error(tmp_path, fmus):
         summary = reader.get_summary()  # indexed: the summary section is there
         assert summary is not None
         per_topic = {summary.channels[i].topic: n for i, n in summary.statistics.channel_message_counts.items()}
-        assert all(per_topic[topic] == 500 for topic in [*CHANNELS, "/tf"])
+        assert all(per_topic[topic] == 500 for topic in CHANNELS) and per_topic["/tf"] == 100
         errors = [m for m in reader.iter_metadata() if m.name == "error"]
     assert len(errors) == 1 and "tracker broke" in errors[0].metadata["message"]
 
@@ -187,13 +187,15 @@ KILLED_RUN = textwrap.dedent(
 
 
 def _complete_messages(path):
-    """Every message that a stream reader gets out of a file cut anywhere."""
-    counts = {}
+    """The log times of every message that a stream reader gets out of a file cut anywhere, by topic."""
+    counts, topics = {}, {}
     with open(path, "rb") as stream:
         try:
             for record in StreamReader(stream, skip_magic=False).records:
-                if type(record).__name__ == "Message":
-                    counts.setdefault(record.channel_id, []).append(record.log_time)
+                if type(record).__name__ == "Channel":
+                    topics[record.id] = record.topic
+                elif type(record).__name__ == "Message":
+                    counts.setdefault(topics[record.channel_id], []).append(record.log_time)
         except Exception:
             pass  # the cut
     return counts
@@ -216,8 +218,8 @@ def test_a_run_killed_with_sigkill_loses_at_most_the_last_second(tmp_path, fmus)
     (partial,) = tmp_path.glob(".killed.mcap.*.partial")  # the unfinished log, under a name of its own
     counts = _complete_messages(partial)
     assert len(counts) == len(CHANNELS) + 5  # every channel has messages, /tf and the four /scene/* too
-    per_step = [times for times in counts.values() if len(times) > 100]  # all but /scene/*
-    assert len(per_step) == len(CHANNELS) + 1
+    per_step = [times for topic, times in counts.items() if topic in CHANNELS]
+    assert len(per_step) == len(CHANNELS) and len(counts["/tf"]) > 100
     for times in per_step:
         assert times == [k * 10_000_000 for k in range(len(times))]  # complete and in order
         steps = len(times)

@@ -78,10 +78,14 @@ def test_the_scene_channels_carry_the_published_schemas(scene_runs, scene_folder
         assert schemas[topic].data == foxglove_schema(f"foxglove.{kind}")  # the published text, never a stub
 
 
-def test_tf_every_step(scene_runs):
+def test_tf_every_frame_period(scene_runs):
+    from cosim.loop.scene import TF_EVERY_S
+
     log = scene_runs["heol_nominal"]
-    assert len(log.scene["/tf"]) == 2001
-    car = log.scene["/tf"][1000]
+    every = round(TF_EVERY_S / 0.01)
+    assert len(log.scene["/tf"]) == 2000 // every + 1
+    assert list(log.log_times["/tf"]) == [k * every * 10_000_000 for k in range(2000 // every + 1)]
+    car = log.scene["/tf"][1000 // every]
     assert car["child_frame_id"] == "car" and car["parent_frame_id"] == "world"
     assert (car["translation"]["x"], car["translation"]["y"]) == (log["/plant"]["x"][1000], log["/plant"]["y"][1000])
     assert car["timestamp"] == {"sec": 10, "nsec": 0}

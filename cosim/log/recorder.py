@@ -31,7 +31,8 @@ class SignalRecorder:
     (signals and log times; metadata as given).
 
     Each step appends a block's values, in its record's order, to one flat list per block (the
-    cheapest thing a step can do); stop() cuts the lists into columns."""
+    cheapest thing a step can do: measured against a list per step and against per-kind
+    itemgetters); stop() cuts the lists into columns."""
 
     def __init__(self, metadata: dict[str, dict[str, str]]):
         self.log = Log(metadata=dict(metadata))

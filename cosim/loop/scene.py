@@ -4,7 +4,9 @@ A player re-delivers, after a seek or a play from anywhere, only the newest mess
 topic, and the 3D panel clears its scene on a seek. So every topic here holds its whole state
 in each message, and what is drawn once lives on a topic of its own:
 
-- `/tf` (foxglove.FrameTransform), every step: world -> car (the true position, heading u2);
+- `/tf` (foxglove.FrameTransform), every TF_EVERY_S: world -> car (the true position, heading
+  u2); the 3D panel interpolates between transforms, so the car moves smoothly, and the signals
+  of every step are on /plant;
 - `/scene/static` (foxglove.SceneUpdate), once at t = 0: the original reference path and the car
   (fixed to its frame);
 - `/scene/obstacles`, at t = 0 and whenever the sensor reports a new obstacle: every obstacle
@@ -30,6 +32,7 @@ import numpy as np
 from controllers.geometry import Circle
 
 WORLD, CAR = "world", "car"
+TF_EVERY_S = 0.05
 TRAIL_EVERY_S = 0.5
 TRAIL_SAMPLE_S = 0.05
 TRAIL_POINTS = 64  # the trail keeps between TRAIL_POINTS and 2 TRAIL_POINTS points once that many are drawn
@@ -100,8 +103,9 @@ def _obstacle_entities(index: int, obstacle, margin: float, ns: int, seen: bool)
 
 
 class Trail:
-    """The car's path so far, at most 2 TRAIL_POINTS points: sampled every `every` steps; when
-    full, every other point goes and the sampling period doubles."""
+    """The car's path so far, at most 2 TRAIL_POINTS points: sampled every `every` steps (a
+    multiple of the frames' period, when the car's frame is written); when full, every other
+    point goes and the sampling period doubles."""
 
     def __init__(self, every: int):
         self.every = every
@@ -131,8 +135,10 @@ class Scene:
         self.margin = scenario.avoidance.margin_m
         self.stop_time = scenario.simulation.stop_time_s
         self.step_ns = round(scenario.simulation.step_s * 1e9)
-        self.trail_every = max(1, round(TRAIL_EVERY_S / scenario.simulation.step_s))
-        self.trail = Trail(max(1, round(TRAIL_SAMPLE_S / scenario.simulation.step_s)))
+        # in steps: the trail is sampled and sent at frame steps only
+        self.tf_every = max(1, round(TF_EVERY_S / scenario.simulation.step_s))
+        self.trail_every = self.tf_every * max(1, round(TRAIL_EVERY_S / TF_EVERY_S))
+        self.trail = Trail(self.tf_every * max(1, round(TRAIL_SAMPLE_S / TF_EVERY_S)))
         self._seen: set[int] = set()
         self._path = "[]"
         # the /tf message, updated in place at every step
@@ -162,19 +168,22 @@ class Scene:
         return _update(ns, [_entity("bypass", ns, lines=[_line(points, GREEN, 0.06)])] if points else [])
 
     def messages(self, k: int, t: float, signals) -> list[tuple[str, dict]]:
-        ns = k * self.step_ns
-        plant, planner, sensor = signals["plant"], signals.get("planner"), signals.get("sensor")
-        x, y, heading = plant["x"], plant["y"], plant["u2"]
-        self._stamp["sec"], self._stamp["nsec"] = divmod(ns, 1_000_000_000)
-        self._at["x"], self._at["y"] = x, y
-        self._turn["z"], self._turn["w"] = math.sin(heading / 2), math.cos(heading / 2)
-        self.trail.sample(k, x, y)
+        planner, sensor = signals.get("planner"), signals.get("sensor")
+        frame = k % self.tf_every == 0
         seen = sensor is not None and sensor["n_detected"] > len(self._seen)
         path = planner is not None and planner["path"] != self._path
-        trail = k % self.trail_every == 0
-        if k > 0 and not seen and not path and not trail:
-            return self._tf_only  # the common step: only the frames moved
-        messages = [*self._tf_only]
+        if not (frame or seen or path):
+            return []  # the common step: nothing to draw that the last frame does not show
+        ns = k * self.step_ns
+        plant = signals["plant"]
+        x, y, heading = plant["x"], plant["y"], plant["u2"]
+        messages = []
+        if frame:
+            self._stamp["sec"], self._stamp["nsec"] = divmod(ns, 1_000_000_000)
+            self._at["x"], self._at["y"] = x, y
+            self._turn["z"], self._turn["w"] = math.sin(heading / 2), math.cos(heading / 2)
+            self.trail.sample(k, x, y)
+            messages += self._tf_only
         if k == 0:
             messages.append(("/scene/static", self._static(ns)))
         if k == 0 or seen:
@@ -185,6 +194,6 @@ class Scene:
             if path:
                 self._path = planner["path"]
             messages.append(("/scene/bypass", self._bypass(ns)))
-        if trail:
+        if k % self.trail_every == 0:
             messages.append(("/scene/trail", _update(ns, [self.trail.entity(ns, x, y)])))
         return messages
