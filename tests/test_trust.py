@@ -108,7 +108,8 @@ def test_a_huge_length_field_makes_recover_skip_not_allocate(tmp_path):
     damaged.write_bytes(bytes(data))
     done = recover(damaged, tmp_path / "out.mcap")
     count, skipped = done.messages, done.skipped
-    assert count > 9000 and "runs past the end" in skipped[0][2]
+    assert count >= len(_messages(GOLDEN_LOG)) - 5 * 101 - 10  # all but the first chunk's
+    assert "runs past the end" in skipped[0][2]
 
 
 FULL_DISK = textwrap.dedent(
