@@ -14,7 +14,7 @@ from pathlib import Path
 
 C_SOURCES = Path(__file__).parent / "c"
 MODEL_IDENTIFIER = "DubinsPlant"
-MODEL_SOURCES = ("model.c", "instance.c")
+MODEL_SOURCES = ("model.c", "instance.c", "core.c")
 HEADERS = ("model.h", "instance.h")
 START_TIME_S = 0.0
 STOP_TIME_S = 20.0

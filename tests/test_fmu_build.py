@@ -13,7 +13,7 @@ import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
-from fmu_plant.model_description import C_SOURCES, TOKEN_HEADER, VARIABLES, token_header
+from fmu_plant.model_description import C_SOURCES, MODEL_SOURCES, TOKEN_HEADER, VARIABLES, token_header
 from plant_runs import run
 
 FMI_HEADERS = Path(fmpy.__file__).parent / "c-code"
@@ -73,7 +73,7 @@ def test_fmu_holds_binary_and_complete_sources(fmu_path):
     platform = fmpy.platform if version == "2.0" else fmpy.platform_tuple
     assert f"binaries/{platform}/DubinsPlant{fmpy.sharedLibraryExtension}" in names
     layer = "fmi2.c" if version == "2.0" else "fmi3.c"
-    for name in ("model.c", "model.h", "instance.c", "instance.h", layer):
+    for name in ("model.c", "model.h", "instance.c", "instance.h", "core.c", layer):
         assert f"sources/{name}" in names
     assert ("sources/buildDescription.xml" in names) == (version == "3.0")
     assert not any("fmi2Functions.h" in n or "fmi3Functions.h" in n for n in names)  # fmpy's headers are used
@@ -98,7 +98,7 @@ def test_c_sources_compile_without_any_warning(layer, tmp_path):
     warnings = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Wshadow", "-Wconversion", "-Wsign-conversion",
                 "-Wdouble-promotion", "-Wstrict-prototypes", "-Wmissing-prototypes", "-Wcast-qual", "-Wformat=2",
                 "-Wundef", "-Werror"]
-    sources = [str(C_SOURCES / name) for name in ("model.c", "instance.c", layer)]
+    sources = [str(C_SOURCES / name) for name in (*MODEL_SOURCES, layer)]
     (tmp_path / TOKEN_HEADER).write_bytes(token_header())
     result = subprocess.run(
         [compiler, *warnings, "-isystem", str(FMI_HEADERS), "-I", str(tmp_path), "-fPIC", "-shared", "-o", str(tmp_path / "plant.so"),

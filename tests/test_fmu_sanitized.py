@@ -9,7 +9,7 @@ from pathlib import Path
 import fmpy
 import pytest
 
-from fmu_plant.model_description import C_SOURCES, TOKEN_HEADER, token_header
+from fmu_plant.model_description import C_SOURCES, MODEL_SOURCES, TOKEN_HEADER, token_header
 
 DRIVERS = Path(__file__).parent / "c"
 SANITIZE = ["-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer", "-g"]
@@ -20,7 +20,7 @@ def test_state_save_restore_and_bad_calls_are_clean_under_sanitizers(version, tm
     compiler = shutil.which("gcc") or shutil.which("cc")
     program = tmp_path / f"drive_fmi{version}"
     (tmp_path / TOKEN_HEADER).write_bytes(token_header())
-    sources = [DRIVERS / f"drive_fmi{version}.c", *(C_SOURCES / n for n in ("model.c", "instance.c", f"fmi{version}.c"))]
+    sources = [DRIVERS / f"drive_fmi{version}.c", *(C_SOURCES / n for n in (*MODEL_SOURCES, f"fmi{version}.c"))]
     build = subprocess.run(
         [compiler, "-std=c99", *SANITIZE, "-isystem", str(Path(fmpy.__file__).parent / "c-code"), "-I", str(C_SOURCES), "-I", str(tmp_path),
          "-o", str(program), *map(str, sources), "-lm"],

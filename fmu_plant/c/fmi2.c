@@ -1,5 +1,6 @@
 /*
- * FMI 2.0 co-simulation layer: translates the FMI 2 API to the instance.
+ * FMI 2.0 co-simulation layer: translates the FMI 2 API to the instance (instance.h), for
+ * every FMU of this project.
  */
 #include "fmi2Functions.h"
 #include "instance.h"
@@ -7,11 +8,11 @@
 #include <stddef.h>
 
 typedef char assert_fmi2Integer_is_32_bits[sizeof(fmi2Integer) == sizeof(int32_t) ? 1 : -1];
+typedef char assert_fmi2Boolean_is_int[sizeof(fmi2Boolean) == sizeof(int) ? 1 : -1];
 
-static void emit_fmi2(const Instance *instance, Status status, const char *category,
-                      const char *message) {
-    fmi2CallbackLogger logger = (fmi2CallbackLogger)instance->logger;
-    logger(instance->environment, instance->name, (fmi2Status)status, category, "%s", message);
+static void emit_fmi2(const Core *core, Status status, const char *category, const char *message) {
+    fmi2CallbackLogger logger = (fmi2CallbackLogger)core->logger;
+    logger(core->environment, core->name, (fmi2Status)status, category, "%s", message);
 }
 
 #define INSTANCE ((Instance *)c)
@@ -22,8 +23,8 @@ const char *fmi2GetVersion(void) { return fmi2Version; }
 
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
                                const fmi2String categories[]) {
-    return (fmi2Status)instance_set_debug_logging(INSTANCE, "fmi2SetDebugLogging", loggingOn,
-                                                 nCategories, categories);
+    return (fmi2Status)core_set_debug_logging(CORE(c), "fmi2SetDebugLogging", loggingOn,
+                                              nCategories, categories);
 }
 
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
@@ -40,7 +41,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                                functions->componentEnvironment, (GenericCallback)functions->logger,
                                emit_fmi2);
     if (instance != NULL && fmuType != fmi2CoSimulation) {
-        instance_error(instance, "fmi2Instantiate", "this FMU supports co-simulation only");
+        core_error(CORE(instance), "fmi2Instantiate", "this FMU supports co-simulation only");
         instance_free(instance);
         return NULL;
     }
@@ -53,9 +54,8 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
     (void)toleranceDefined;
     (void)tolerance;
-    (void)stopTimeDefined;
-    (void)stopTime;
-    return (fmi2Status)instance_setup_experiment(INSTANCE, "fmi2SetupExperiment", startTime);
+    return (fmi2Status)instance_setup_experiment(INSTANCE, "fmi2SetupExperiment", startTime,
+                                                 stopTimeDefined, stopTime);
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
@@ -84,15 +84,12 @@ fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Boolean value[]) {
-    (void)value;
-    return (fmi2Status)instance_no_variables_of_type(INSTANCE, "fmi2GetBoolean", "Boolean", vr,
-                                                     nvr);
+    return (fmi2Status)instance_get_boolean(INSTANCE, "fmi2GetBoolean", vr, nvr, value);
 }
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                          fmi2String value[]) {
-    (void)value;
-    return (fmi2Status)instance_no_variables_of_type(INSTANCE, "fmi2GetString", "String", vr, nvr);
+    return (fmi2Status)instance_get_string(INSTANCE, "fmi2GetString", vr, nvr, value);
 }
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
@@ -108,15 +105,12 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
 
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Boolean value[]) {
-    (void)value;
-    return (fmi2Status)instance_no_variables_of_type(INSTANCE, "fmi2SetBoolean", "Boolean", vr,
-                                                     nvr);
+    return (fmi2Status)instance_set_boolean(INSTANCE, "fmi2SetBoolean", vr, nvr, value);
 }
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                          const fmi2String value[]) {
-    (void)value;
-    return (fmi2Status)instance_no_variables_of_type(INSTANCE, "fmi2SetString", "String", vr, nvr);
+    return (fmi2Status)instance_set_string(INSTANCE, "fmi2SetString", vr, nvr, value);
 }
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
@@ -158,7 +152,7 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
     (void)nKnown;
     (void)dvKnown;
     (void)dvUnknown;
-    return (fmi2Status)instance_unsupported(INSTANCE, "fmi2GetDirectionalDerivative");
+    return (fmi2Status)core_unsupported(CORE(c), "fmi2GetDirectionalDerivative");
 }
 
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
@@ -167,7 +161,7 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
     (void)nvr;
     (void)order;
     (void)value;
-    return (fmi2Status)instance_unsupported(INSTANCE, "fmi2SetRealInputDerivatives");
+    return (fmi2Status)core_unsupported(CORE(c), "fmi2SetRealInputDerivatives");
 }
 
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
@@ -176,7 +170,7 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
     (void)nvr;
     (void)order;
     (void)value;
-    return (fmi2Status)instance_unsupported(INSTANCE, "fmi2GetRealOutputDerivatives");
+    return (fmi2Status)core_unsupported(CORE(c), "fmi2GetRealOutputDerivatives");
 }
 
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
@@ -188,36 +182,36 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
 }
 
 fmi2Status fmi2CancelStep(fmi2Component c) {
-    return (fmi2Status)instance_unsupported(INSTANCE, "fmi2CancelStep");
+    return (fmi2Status)core_unsupported(CORE(c), "fmi2CancelStep");
 }
 
 /* doStep is synchronous: there is never a status to inquire. */
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
     (void)s;
     (void)value;
-    return (fmi2Status)instance_unsupported(INSTANCE, "fmi2GetStatus");
+    return (fmi2Status)core_unsupported(CORE(c), "fmi2GetStatus");
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
     (void)s;
     (void)value;
-    return (fmi2Status)instance_unsupported(INSTANCE, "fmi2GetRealStatus");
+    return (fmi2Status)core_unsupported(CORE(c), "fmi2GetRealStatus");
 }
 
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
     (void)s;
     (void)value;
-    return (fmi2Status)instance_unsupported(INSTANCE, "fmi2GetIntegerStatus");
+    return (fmi2Status)core_unsupported(CORE(c), "fmi2GetIntegerStatus");
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
     (void)s;
     (void)value;
-    return (fmi2Status)instance_unsupported(INSTANCE, "fmi2GetBooleanStatus");
+    return (fmi2Status)core_unsupported(CORE(c), "fmi2GetBooleanStatus");
 }
 
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
     (void)s;
     (void)value;
-    return (fmi2Status)instance_unsupported(INSTANCE, "fmi2GetStringStatus");
+    return (fmi2Status)core_unsupported(CORE(c), "fmi2GetStringStatus");
 }

@@ -1,7 +1,7 @@
 /*
- * FMI 3.0 co-simulation layer: translates the FMI 3 API to the instance.
- * Every function of the standard is exported; those of Model Exchange,
- * Scheduled Execution, clocks and derivatives return fmi3Error with a message.
+ * FMI 3.0 co-simulation layer: translates the FMI 3 API to the instance (instance.h), for
+ * every FMU of this project. Every function of the standard is exported; those of Model
+ * Exchange, Scheduled Execution, clocks and derivatives return fmi3Error with a message.
  */
 #include "fmi3Functions.h"
 #include "instance.h"
@@ -9,22 +9,20 @@
 #include <stdio.h>
 #include <string.h>
 
-static void emit_fmi3(const Instance *instance, Status status, const char *category,
-                      const char *message) {
-    fmi3LogMessageCallback logger = (fmi3LogMessageCallback)instance->logger;
-    logger(instance->environment, (fmi3Status)status, category, message);
+static void emit_fmi3(const Core *core, Status status, const char *category, const char *message) {
+    fmi3LogMessageCallback logger = (fmi3LogMessageCallback)core->logger;
+    logger(core->environment, (fmi3Status)status, category, message);
 }
 
 #define INSTANCE ((Instance *)instance)
-#define UNSUPPORTED(function) return (fmi3Status)instance_unsupported(INSTANCE, function)
+#define UNSUPPORTED(function) return (fmi3Status)core_unsupported(CORE(instance), function)
 
-/* This FMU has scalar variables only: one value per value reference. */
+/* The FMUs have scalar variables only: one value per value reference. */
 static Status check_scalar(Instance *inst, const char *function, size_t nvr, size_t nValues) {
-    char message[DUBINS_MESSAGE_LENGTH];
     if (inst != NULL && nValues != nvr) {
-        snprintf(message, sizeof(message), "nValues = %lu differs from nValueReferences = %lu",
-                 (unsigned long)nValues, (unsigned long)nvr);
-        return instance_error(inst, function, message);
+        return core_errorf(CORE(inst), function,
+                           "nValues = %lu differs from nValueReferences = %lu",
+                           (unsigned long)nValues, (unsigned long)nvr);
     }
     return inst == NULL ? STATUS_ERROR : STATUS_OK;
 }
@@ -33,21 +31,15 @@ const char *fmi3GetVersion(void) { return fmi3Version; }
 
 fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories,
                                const fmi3String categories[]) {
-    return (fmi3Status)instance_set_debug_logging(INSTANCE, "fmi3SetDebugLogging", loggingOn,
-                                                 nCategories, categories);
+    return (fmi3Status)core_set_debug_logging(CORE(instance), "fmi3SetDebugLogging", loggingOn,
+                                              nCategories, categories);
 }
 
 /* Log that an interface other than co-simulation was asked for. */
 static fmi3Instance refuse_interface(const char *function, fmi3InstanceEnvironment environment,
                                      fmi3LogMessageCallback logMessage) {
-    Instance probe;
-    char probe_name[] = "?";
-    memset(&probe, 0, sizeof(probe));
-    probe.name = probe_name;
-    probe.environment = environment;
-    probe.logger = (GenericCallback)logMessage;
-    probe.emit = emit_fmi3;
-    instance_error(&probe, function, "this FMU supports co-simulation only");
+    core_refuse(function, "this FMU supports co-simulation only", environment,
+                (GenericCallback)logMessage, emit_fmi3);
     return NULL;
 }
 
@@ -79,8 +71,8 @@ fmi3Instance fmi3InstantiateCoSimulation(
     inst = instance_create("fmi3InstantiateCoSimulation", instanceName, instantiationToken,
                            loggingOn, instanceEnvironment, (GenericCallback)logMessage, emit_fmi3);
     if (inst != NULL && (eventModeUsed || nRequiredIntermediateVariables > 0)) {
-        instance_error(inst, "fmi3InstantiateCoSimulation",
-                       "event mode and intermediate variables are not supported");
+        core_error(CORE(inst), "fmi3InstantiateCoSimulation",
+                   "event mode and intermediate variables are not supported");
         instance_free(inst);
         return NULL;
     }
@@ -111,9 +103,8 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
     const char *function = "fmi3EnterInitializationMode";
     (void)toleranceDefined;
     (void)tolerance;
-    (void)stopTimeDefined;
-    (void)stopTime;
-    if (instance_setup_experiment(INSTANCE, function, startTime) != STATUS_OK) {
+    if (instance_setup_experiment(INSTANCE, function, startTime, stopTimeDefined, stopTime) !=
+        STATUS_OK) {
         return fmi3Error;
     }
     return (fmi3Status)instance_enter_initialization(INSTANCE, function);
@@ -173,16 +164,16 @@ fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference vr[], si
                              fmi3##Type values[], size_t nValues) {                                \
         (void)values;                                                                              \
         (void)nValues;                                                                             \
-        return (fmi3Status)instance_no_variables_of_type(INSTANCE, "fmi3Get" #Type, #Type, vr,     \
-                                                         nvr);                                     \
+        return (fmi3Status)core_no_variables_of_type(CORE(instance), "fmi3Get" #Type, #Type, vr,   \
+                                                     nvr);                                         \
     }
 #define NO_VARIABLES_SET(Type)                                                                     \
     fmi3Status fmi3Set##Type(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,     \
                              const fmi3##Type values[], size_t nValues) {                          \
         (void)values;                                                                              \
         (void)nValues;                                                                             \
-        return (fmi3Status)instance_no_variables_of_type(INSTANCE, "fmi3Set" #Type, #Type, vr,     \
-                                                         nvr);                                     \
+        return (fmi3Status)core_no_variables_of_type(CORE(instance), "fmi3Set" #Type, #Type, vr,   \
+                                                     nvr);                                         \
     }
 #define NO_VARIABLES(Type) NO_VARIABLES_GET(Type) NO_VARIABLES_SET(Type)
 
@@ -194,15 +185,67 @@ NO_VARIABLES(UInt16)
 NO_VARIABLES(UInt32)
 NO_VARIABLES(Int64)
 NO_VARIABLES(UInt64)
-NO_VARIABLES(Boolean)
-NO_VARIABLES(String)
+
+/* fmi3Boolean is a bool, the instance's Booleans are int: converted one by one. */
+fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                          fmi3Boolean values[], size_t nValues) {
+    const char *function = "fmi3GetBoolean";
+    size_t i;
+    int value;
+    if (check_scalar(INSTANCE, function, nvr, nValues) != STATUS_OK ||
+        core_check_access(CORE(instance), function, ANY_MODE, vr, nvr, values) != STATUS_OK) {
+        return fmi3Error;
+    }
+    for (i = 0; i < nvr; i++) {
+        if (instance_get_boolean(INSTANCE, function, &vr[i], 1, &value) != STATUS_OK) {
+            return fmi3Error;
+        }
+        values[i] = value != 0;
+    }
+    return fmi3OK;
+}
+
+fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                          const fmi3Boolean values[], size_t nValues) {
+    const char *function = "fmi3SetBoolean";
+    size_t i;
+    int value;
+    if (check_scalar(INSTANCE, function, nvr, nValues) != STATUS_OK ||
+        core_check_access(CORE(instance), function, ANY_MODE, vr, nvr, values) != STATUS_OK) {
+        return fmi3Error;
+    }
+    for (i = 0; i < nvr; i++) {
+        value = values[i] ? 1 : 0;
+        if (instance_set_boolean(INSTANCE, function, &vr[i], 1, &value) != STATUS_OK) {
+            return fmi3Error;
+        }
+    }
+    return fmi3OK;
+}
+
+fmi3Status fmi3GetString(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                         fmi3String values[], size_t nValues) {
+    if (check_scalar(INSTANCE, "fmi3GetString", nvr, nValues) != STATUS_OK) {
+        return fmi3Error;
+    }
+    return (fmi3Status)instance_get_string(INSTANCE, "fmi3GetString", vr, nvr, values);
+}
+
+fmi3Status fmi3SetString(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                         const fmi3String values[], size_t nValues) {
+    if (check_scalar(INSTANCE, "fmi3SetString", nvr, nValues) != STATUS_OK) {
+        return fmi3Error;
+    }
+    return (fmi3Status)instance_set_string(INSTANCE, "fmi3SetString", vr, nvr, values);
+}
 
 fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                          size_t valueSizes[], fmi3Binary values[], size_t nValues) {
     (void)valueSizes;
     (void)values;
     (void)nValues;
-    return (fmi3Status)instance_no_variables_of_type(INSTANCE, "fmi3GetBinary", "Binary", vr, nvr);
+    return (fmi3Status)core_no_variables_of_type(CORE(instance), "fmi3GetBinary", "Binary", vr,
+                                                 nvr);
 }
 
 fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
@@ -210,19 +253,20 @@ fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference vr[], s
     (void)valueSizes;
     (void)values;
     (void)nValues;
-    return (fmi3Status)instance_no_variables_of_type(INSTANCE, "fmi3SetBinary", "Binary", vr, nvr);
+    return (fmi3Status)core_no_variables_of_type(CORE(instance), "fmi3SetBinary", "Binary", vr,
+                                                 nvr);
 }
 
 fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                         fmi3Clock values[]) {
     (void)values;
-    return (fmi3Status)instance_no_variables_of_type(INSTANCE, "fmi3GetClock", "Clock", vr, nvr);
+    return (fmi3Status)core_no_variables_of_type(CORE(instance), "fmi3GetClock", "Clock", vr, nvr);
 }
 
 fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                         const fmi3Clock values[]) {
     (void)values;
-    return (fmi3Status)instance_no_variables_of_type(INSTANCE, "fmi3SetClock", "Clock", vr, nvr);
+    return (fmi3Status)core_no_variables_of_type(CORE(instance), "fmi3SetClock", "Clock", vr, nvr);
 }
 
 /* ---- variable dependencies and derivatives ------------------------------ */
@@ -338,14 +382,14 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
     }
     if (eventHandlingNeeded == NULL || terminateSimulation == NULL || earlyReturn == NULL ||
         lastSuccessfulTime == NULL) {
-        return (fmi3Status)instance_error(INSTANCE, function,
-                                          "an output argument is a null pointer");
+        return (fmi3Status)core_error(CORE(instance), function,
+                                      "an output argument is a null pointer");
     }
     status = instance_do_step(INSTANCE, function, currentCommunicationPoint, communicationStepSize);
     *eventHandlingNeeded = fmi3False;
     *terminateSimulation = fmi3False;
     *earlyReturn = fmi3False;
-    *lastSuccessfulTime = INSTANCE->model.time;
+    *lastSuccessfulTime = instance_time(INSTANCE);
     return (fmi3Status)status;
 }
 
