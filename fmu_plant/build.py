@@ -5,6 +5,9 @@
 Each FMU holds the binary for this platform, compiled with fmpy's CMake project and FMI
 headers (the same path as ``fmpy compile``), and its complete ``sources/`` so that
 ``fmpy compile`` rebuilds it on another platform.
+
+The build itself (build: an FmuContent's files compiled and zipped, and cache_key) serves
+every FMU of the project: the native controller FMU (cosim/native/fmu.py) is built by it too.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from fmu_plant import __version__
@@ -43,6 +47,16 @@ class BuildError(RuntimeError):
     """The FMU could not be built; the message says which step failed and why."""
 
 
+@dataclass(frozen=True)
+class FmuContent:
+    """An FMU before compilation: its files by archive name (modelDescription.xml,
+    sources/..., documentation/...), and the C compiler flags its build adds to fmpy's CMake
+    project (CMAKE_C_FLAGS)."""
+
+    files: dict[str, bytes]
+    c_flags: tuple[str, ...] = field(default=())
+
+
 def project_version() -> str:
     """The distribution's version (read from the package, not from its installed metadata,
     which costs tens of milliseconds to look up)."""
@@ -57,22 +71,26 @@ def _layer_source(fmi_version: int) -> str:
     return f"fmi{fmi_version}.c"
 
 
-def _write_unzipped(fmi_version: int, unzipdir: Path) -> None:
-    """modelDescription.xml, documentation/index.html and sources/ of one FMU, before compilation."""
+def plant_content(fmi_version: int) -> FmuContent:
+    """modelDescription.xml, documentation/index.html and sources/ of one plant FMU."""
     version = project_version()
-    sources = unzipdir / "sources"
-    sources.mkdir(parents=True)
-    for name in (*MODEL_SOURCES, *HEADERS, _layer_source(fmi_version)):
-        shutil.copyfile(C_SOURCES / name, sources / name)
-    (sources / TOKEN_HEADER).write_bytes(token_header())
-    (unzipdir / "documentation").mkdir()
-    (unzipdir / "documentation" / "index.html").write_bytes(documentation_html(version))
+    files = {f"sources/{name}": (C_SOURCES / name).read_bytes()
+             for name in (*MODEL_SOURCES, *HEADERS, _layer_source(fmi_version))}
+    files[f"sources/{TOKEN_HEADER}"] = token_header()
+    files["documentation/index.html"] = documentation_html(version)
     if fmi_version == 2:
-        description = fmi2_model_description(version)
+        files["modelDescription.xml"] = fmi2_model_description(version)
     else:
-        description = fmi3_model_description(version)
-        (sources / "buildDescription.xml").write_bytes(fmi3_build_description())
-    (unzipdir / "modelDescription.xml").write_bytes(description)
+        files["modelDescription.xml"] = fmi3_model_description(version)
+        files["sources/buildDescription.xml"] = fmi3_build_description()
+    return FmuContent(files)
+
+
+def _write_unzipped(content: FmuContent, unzipdir: Path) -> None:
+    for name, data in content.files.items():
+        path = unzipdir / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(data)
 
 
 def _run(command: list[str], what: str) -> None:
@@ -102,13 +120,15 @@ def find_cmake() -> str:
     return found
 
 
-def _compile(unzipdir: Path, build_dir: Path) -> None:
+def _compile(unzipdir: Path, build_dir: Path, c_flags: tuple[str, ...] = ()) -> None:
     """Compile binaries/<platform>/ with fmpy's CMake project, as `fmpy compile` does."""
     import fmpy
     from fmpy.build import create_cmake_settings
 
     cmake = find_cmake()
     options = {}
+    if c_flags:
+        options["CMAKE_C_FLAGS:STRING"] = " ".join(c_flags)
     if sys.platform.startswith("linux"):
         # fmpy's CMake project does not link the math library; an importer that has not
         # loaded libm itself would otherwise fail to load the FMU. The standard libraries go
@@ -132,19 +152,23 @@ def _record_compiler(build_dir: Path, unzipdir: Path) -> None:
     (unzipdir / "documentation" / "build.json").write_text(json.dumps(info, indent=2) + "\n")
 
 
-def build_fmu(fmi_version: int, out_dir: Path = DEFAULT_OUT) -> Path:
-    """Build one FMU into out_dir and return its path."""
-    if fmi_version not in FMI_VERSIONS:
-        raise BuildError(f"FMI version {fmi_version} is not one of {FMI_VERSIONS}")
-    fmu = fmu_path(fmi_version, out_dir)
+def build(content: FmuContent, target: Path) -> Path:
+    """Compile an FMU's content for this platform and write it, zipped, to target."""
     with tempfile.TemporaryDirectory(prefix="dubins-fmu-") as temp:
         unzipdir, build_dir = Path(temp) / "fmu", Path(temp) / "cmake"
         build_dir.mkdir()
-        _write_unzipped(fmi_version, unzipdir)
-        _compile(unzipdir, build_dir)
+        _write_unzipped(content, unzipdir)
+        _compile(unzipdir, build_dir, content.c_flags)
         _record_compiler(build_dir, unzipdir)
-        write_zip(fmu, folder_members(unzipdir))
-    return fmu
+        write_zip(target, folder_members(unzipdir))
+    return target
+
+
+def build_fmu(fmi_version: int, out_dir: Path = DEFAULT_OUT) -> Path:
+    """Build one plant FMU into out_dir and return its path."""
+    if fmi_version not in FMI_VERSIONS:
+        raise BuildError(f"FMI version {fmi_version} is not one of {FMI_VERSIONS}")
+    return build(plant_content(fmi_version), fmu_path(fmi_version, out_dir))
 
 
 def build_fmus(out_dir: Path = DEFAULT_OUT) -> dict[int, Path]:
@@ -159,9 +183,21 @@ def cache_root() -> Path:
     return Path(base) / "dubins-cosim"
 
 
+def cache_key(content: FmuContent) -> str:
+    """A digest of what an FMU is built from: its files, its flags, this build step and fmpy's
+    version (its CMake project and headers)."""
+    from fmpy import __version__ as fmpy_version
+
+    digest = hashlib.sha256(f"fmpy {fmpy_version} {' '.join(content.c_flags)}".encode())
+    for name in sorted(content.files):
+        digest.update(name.encode() + b"\0" + hashlib.sha256(content.files[name]).digest())
+    digest.update(Path(__file__).read_bytes())
+    return digest.hexdigest()[:16]
+
+
 def source_key() -> str:
-    """A digest of everything the FMUs are built from: the C sources, the model descriptions'
-    generator, this build step, the project and fmpy versions."""
+    """A digest of everything the plant FMUs are built from: the C sources, the model
+    descriptions' generator, this build step, the project and fmpy versions."""
     from fmpy import __version__ as fmpy_version
 
     digest = hashlib.sha256(f"{project_version()} fmpy {fmpy_version}".encode())
@@ -173,7 +209,7 @@ def source_key() -> str:
 
 
 def cached_fmu(fmi_version: int, log=None) -> Path:
-    """The FMU built from the current sources, from the cache, built there when missing."""
+    """The plant FMU built from the current sources, from the cache, built there when missing."""
     fmu = fmu_path(fmi_version, cache_root() / source_key())
     if not fmu.exists():
         if log is not None:
