@@ -32,6 +32,24 @@ def fmu_path(request, fmus):
     return fmus[request.param]
 
 
+@pytest.fixture(scope="session")
+def native_fmu(fmu_cache):
+    """native_fmu(name, fmi_version=2): the native controller FMU of that bundled scenario
+    (cosim.native.fmu: its start values the scenario's), built once per session."""
+    from cosim.loop.scenario import load
+    from cosim.native.fmu import cached_fmu
+
+    done = {}
+
+    def get(name: str, fmi_version: int = 2) -> Path:
+        if (name, fmi_version) not in done:
+            scenario, _ = load(SCENARIOS / f"{name}.toml")
+            done[(name, fmi_version)] = cached_fmu(scenario, fmi_version)
+        return done[(name, fmi_version)]
+
+    return get
+
+
 GOLDEN = ROOT / "logs" / "golden"
 
 

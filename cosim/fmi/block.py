@@ -2,8 +2,8 @@
 3.0, whichever the file is), its inputs and outputs (and, if asked, its locals) as signals
 named as in its model description, with the units it declares ("1" where it declares none).
 
-Real variables go through preallocated direct calls (cosim.fmi.fmu.StepIO); integer and
-boolean variables through fmpy's typed calls, booleans read as 0 or 1.
+Real variables go through preallocated direct calls (cosim.fmi.fmu.StepIO); integer, boolean
+and string variables through fmpy's typed calls, booleans read as 0 or 1, strings as str.
 """
 
 from __future__ import annotations
@@ -71,7 +71,8 @@ class FmuBlock:
     def read(self, t: float) -> dict[str, Any]:
         values = dict(zip(self._real_out, self._io.read()))
         for signal in self._other_out:
-            values[signal] = int(self.fmu.get(signal))  # a Boolean as 0 or 1: a number in the log
+            value = self.fmu.get(signal)
+            values[signal] = value if isinstance(value, str) else int(value)  # a Boolean as 0 or 1
         for signal, bound in self.bounds:
             if not abs(values[signal]) <= bound:  # NaN fails too
                 unit = self.outputs[signal]
@@ -88,6 +89,8 @@ class FmuBlock:
 def _start(variable):
     """An input's start value as a number (FMI requires inputs to have one; 0 if it has none)."""
     kind = KINDS.get(variable.type)
+    if kind == "String":
+        return variable.start or ""
     if variable.start is None:
         return 0.0 if kind == "Real" else 0
     if kind == "Real":

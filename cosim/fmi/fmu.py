@@ -28,10 +28,10 @@ _STATUS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
 ERROR_CATEGORIES = ("logStatusDiscard", "logStatusError", "logStatusFatal")  # the standard names
 # the scalar types exchanged, FMI 2.0 and 3.0 names -> one kind
 KINDS = {"Real": "Real", "Float64": "Real", "Integer": "Integer", "Int32": "Integer", "Enumeration": "Integer",
-         "Boolean": "Boolean"}
+         "Boolean": "Boolean", "String": "String"}
 # a kind -> fmpy's name for it in get/set calls, by FMI version
-CALL_NAMES = {2: {"Real": "Real", "Integer": "Integer", "Boolean": "Boolean"},
-              3: {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}}
+CALL_NAMES = {2: {"Real": "Real", "Integer": "Integer", "Boolean": "Boolean", "String": "String"},
+              3: {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}}
 
 
 class Fmu:
@@ -144,7 +144,7 @@ class Fmu:
         return self._call(getter, vrs)
 
     def _typed(self, name: str, verb: str):
-        """fmpy's get or set function for the variable's type (Real, Integer, Boolean)."""
+        """fmpy's get or set function for the variable's type (Real, Integer, Boolean, String)."""
         kind = KINDS.get(self.variables[name].type)
         if kind is None:
             raise FmuError(f"{self.path.name}: variable {name} is of type {self.variables[name].type}, "
@@ -153,11 +153,13 @@ class Fmu:
 
     def set(self, name: str, value) -> None:
         (vr,) = self.value_references([name])
-        self._call(self._typed(name, "set"), [vr], [value])
+        self._call(self._typed(name, "set"), [vr], [value.encode() if isinstance(value, str) else value])
 
     def get(self, name: str):
+        """The variable's value; a String as str (fmpy gives its bytes)."""
         (vr,) = self.value_references([name])
-        return self._call(self._typed(name, "get"), [vr])[0]
+        value = self._call(self._typed(name, "get"), [vr])[0]
+        return value.decode() if isinstance(value, bytes) else value
 
     def step_io(self, input_names, output_names) -> StepIO:
         """Fast, preallocated read/set/step calls for a master's loop."""

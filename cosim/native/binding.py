@@ -112,11 +112,29 @@ def assign(config: Config, field: str, value) -> None:
     setattr(target, parts[-1], value)
 
 
-def config_of(scenario, lib=None) -> Config:
-    """The scenario's config: the C defaults, then every setting the scenario gives."""
+def read(config: Config, field: str):
+    """A field of the config by its path (assign's inverse)."""
+    target = config
+    for part in field.split("."):
+        name, index = _PATH.fullmatch(part).groups()
+        target = getattr(target, name)
+        if index is not None:
+            target = target[int(index)]
+    return target
+
+
+def defaults(lib=None) -> Config:
+    """The C defaults (cosim/loop/scenario.py's)."""
     lib = lib or load()
     config = Config()
     lib.controllers_config_defaults(byref(config))
+    return config
+
+
+def config_of(scenario, lib=None) -> Config:
+    """The scenario's config: the C defaults, then every setting the scenario gives."""
+    lib = lib or load()
+    config = defaults(lib)
     for name, value in settings.values(scenario).items():
         assign(config, settings.BY_NAME[name].field, value)
     return config

@@ -1,6 +1,9 @@
 """The one map from a scenario onto the C controllers' configuration (ControllersConfig in
 controllers/c/controllers.h): every setting with its name, unit, type, C field, and the way a
-scenario gives its value. The later controller FMU takes its parameters from this table too.
+scenario gives its value; and the native controller FMU's variables drawn from it (VARIABLES:
+the measured position in, every output of the three blocks out, every setting a parameter),
+each with its value reference, which is its place in that list (the C FMU's generated table,
+cosim/native/model_description.py, is written in the same order).
 
 Names are the scenario file's `table.key`, as cosim/export/interface.py names the controller
 FMU's parameters (`controller.gain_x_per_s`, `avoidance.margin_m`, ...), with the kinds as
@@ -37,6 +40,9 @@ class Setting:
     type: str  # "Real", "Integer" or "Boolean"
     field: str  # its path in ControllersConfig
     read: Callable  # scenario -> its value, or None where the scenario has none (the C default stays)
+    description: str = ""
+    minimum: int | None = None  # integers: the range the C model accepts
+    maximum: int | None = None
 
 
 def _attribute(table: str, key: str):
@@ -73,39 +79,81 @@ def _vertex(j: int, axis: int):
     return get
 
 
+def _choices(kinds: dict[str, int]) -> str:
+    return ", ".join(f"{number} {name}" for name, number in kinds.items())
+
+
+REFERENCE_KEYS = (  # key, unit, description
+    ("speed_m_per_s", "m/s", "Reference speed v: x = v t (every kind)"),
+    ("amplitude_m", "m", "R1: amplitude A of y = A sin(2 pi t / P)"),
+    ("period_s", "s", "R1: period P"),
+    ("y_m", "m", "line: y = y0"),
+    ("height_m", "m", "lane_change: height H of y = H (3 s^2 - 2 s^3), s = t / D in [0, 1]"),
+    ("duration_s", "s", "lane_change: duration D"),
+)
+CONTROLLER_KEYS = (
+    ("gain_x_per_s", "1/s", "HEOL: gain K_x"),
+    ("gain_y_per_s", "1/s", "HEOL: gain K_y"),
+    ("window_s", "s", "HEOL, MFPC: window T of the algebraic estimator"),
+    ("alpha_x", "1", "MFPC: alpha_x"),
+    ("alpha_y", "1", "MFPC: alpha_y"),
+    ("horizon_s", "s", "MFPC: prediction horizon"),
+    ("weight_q", "1", "MFPC: weight q of the tracking error"),
+    ("weight_r", "1", "MFPC: weight r of the command"),
+    ("u2_limit_rad", "rad", "MFPC: heading limit, in (0, pi/2)"),
+    ("u1_min_m_per_s", "m/s", "MFPC: speed floor"),
+    ("lookahead_s", "s", "pure pursuit: lookahead time"),
+)
+AVOIDANCE_KEYS = (
+    ("sensing_range_m", "Distance within which the sensor sees an obstacle"),
+    ("margin_m", "Margin: the danger zone is the obstacle grown by it"),
+    ("lead_m", "A bypass leaves the reference this far before the danger zone and rejoins it this far after"),
+)
+
+
 def _table() -> list[Setting]:
-    rows = [Setting("simulation.step_s", "s", "Real", "simulation.step_s", _attribute("simulation", "step_s")),
-            Setting("reference.kind", "", "Integer", "reference.kind", _reference_kind)]
-    for key, unit in (("speed_m_per_s", "m/s"), ("amplitude_m", "m"), ("period_s", "s"), ("y_m", "m"),
-                      ("height_m", "m"), ("duration_s", "s")):
-        rows.append(Setting(f"reference.{key}", unit, "Real", f"reference.{key}", _attribute("reference", key)))
-    rows.append(Setting("controller.kind", "", "Integer", "controller.kind", _controller_kind))
-    for key, unit in (("gain_x_per_s", "1/s"), ("gain_y_per_s", "1/s"), ("window_s", "s"), ("alpha_x", "1"),
-                      ("alpha_y", "1"), ("horizon_s", "s"), ("weight_q", "1"), ("weight_r", "1"),
-                      ("u2_limit_rad", "rad"), ("u1_min_m_per_s", "m/s"), ("lookahead_s", "s")):
-        rows.append(Setting(f"controller.{key}", unit, "Real", f"controller.{key}", _attribute("controller", key)))
-    for key in ("sensing_range_m", "margin_m", "lead_m"):
-        rows.append(Setting(f"avoidance.{key}", "m", "Real", f"avoidance.{key}", _attribute("avoidance", key)))
+    rows = [Setting("simulation.step_s", "s", "Real", "simulation.step_s", _attribute("simulation", "step_s"),
+                    "Sampling period Ts of the controllers: the only communication step doStep accepts"),
+            Setting("reference.kind", "", "Integer", "reference.kind", _reference_kind,
+                    f"Reference: {_choices(REFERENCE_KINDS)}", 0, len(REFERENCE_KINDS) - 1)]
+    for key, unit, text in REFERENCE_KEYS:
+        rows.append(Setting(f"reference.{key}", unit, "Real", f"reference.{key}", _attribute("reference", key), text))
+    rows.append(Setting("controller.kind", "", "Integer", "controller.kind", _controller_kind,
+                        f"Tracker: {_choices(CONTROLLER_KINDS)}", 0, len(CONTROLLER_KINDS) - 1))
+    for key, unit, text in CONTROLLER_KEYS:
+        rows.append(Setting(f"controller.{key}", unit, "Real", f"controller.{key}", _attribute("controller", key),
+                            text))
+    for key, text in AVOIDANCE_KEYS:
+        rows.append(Setting(f"avoidance.{key}", "m", "Real", f"avoidance.{key}", _attribute("avoidance", key), text))
     rows.append(Setting("synchronisation.enabled", "", "Boolean", "synchronisation.enabled",
-                        _attribute("synchronisation", "enabled")))
+                        _attribute("synchronisation", "enabled"),
+                        "Synchronisation: shift the reference in time when the car is far from it"))
     rows.append(Setting("synchronisation.threshold_m", "m", "Real", "synchronisation.threshold_m",
-                        _attribute("synchronisation", "threshold_m")))
+                        _attribute("synchronisation", "threshold_m"),
+                        "Synchronisation: the distance to the reference beyond which it shifts"))
     rows.append(Setting("synchronisation.window_s", "s", "Real", "synchronisation.window_s",
-                        _attribute("synchronisation", "window_s")))
-    rows.append(Setting("obstacle_count", "", "Integer", "obstacle_count", lambda scenario: len(scenario.obstacles)))
+                        _attribute("synchronisation", "window_s"),
+                        "Synchronisation: tau is searched forward in [tau, tau + window]"))
+    rows.append(Setting("obstacle_count", "", "Integer", "obstacle_count", lambda scenario: len(scenario.obstacles),
+                        f"Obstacles given, obstacle[0] to obstacle[count - 1] (at most {MAX_OBSTACLES}); the "
+                        "others are ignored", 0, MAX_OBSTACLES))
     for i in range(MAX_OBSTACLES):
         at = f"obstacle[{i}]"
-        rows.append(Setting(f"{at}.kind", "", "Integer", f"{at}.kind",
-                            _obstacle(i, lambda o: OBSTACLE_KINDS[o.kind])))
-        rows.append(Setting(f"{at}.center_x", "m", "Real", f"{at}.center_x", _obstacle(i, _circle(lambda o: o.center_m[0]))))
-        rows.append(Setting(f"{at}.center_y", "m", "Real", f"{at}.center_y", _obstacle(i, _circle(lambda o: o.center_m[1]))))
-        rows.append(Setting(f"{at}.radius", "m", "Real", f"{at}.radius", _obstacle(i, _circle(lambda o: o.radius_m))))
+        rows.append(Setting(f"{at}.kind", "", "Integer", f"{at}.kind", _obstacle(i, lambda o: OBSTACLE_KINDS[o.kind]),
+                            f"Obstacle {i} (the sensor's id): {_choices(OBSTACLE_KINDS)}", 0, len(OBSTACLE_KINDS) - 1))
+        for key, text, value in (("center_x", "centre, x", lambda o: o.center_m[0]),
+                                 ("center_y", "centre, y", lambda o: o.center_m[1]),
+                                 ("radius", "radius", lambda o: o.radius_m)):
+            rows.append(Setting(f"{at}.{key}", "m", "Real", f"{at}.{key}", _obstacle(i, _circle(value)),
+                                f"Obstacle {i}, a circle: {text}"))
         rows.append(Setting(f"{at}.vertex_count", "", "Integer", f"{at}.vertex_count",
-                            _obstacle(i, lambda o: len(o.vertices_m) if o.kind == "polygon" else None)))
+                            _obstacle(i, lambda o: len(o.vertices_m) if o.kind == "polygon" else None),
+                            f"Obstacle {i}, a convex polygon: its vertices, vertex[0] to vertex[count - 1] "
+                            f"(3 to {MAX_VERTICES}, in either orientation)", 0, MAX_VERTICES))
         for j in range(MAX_VERTICES):
             for axis, name in enumerate("xy"):
                 rows.append(Setting(f"{at}.vertex[{j}].{name}", "m", "Real", f"{at}.vertex[{j}].{name}",
-                                    _obstacle(i, _vertex(j, axis))))
+                                    _obstacle(i, _vertex(j, axis)), f"Obstacle {i}, a polygon: vertex {j}, {name}"))
     return rows
 
 
@@ -121,3 +169,57 @@ def values(scenario) -> dict[str, float | int | bool]:
         if value is not None:
             found[setting.name] = value
     return found
+
+
+# ---- the native controller FMU's variables -------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Variable:
+    """A variable of the native controller FMU; its value reference is its index in VARIABLES."""
+
+    name: str
+    causality: str  # "independent", "input", "output" or "parameter"
+    type: str  # "Real", "Integer", "Boolean" or "String"
+    unit: str  # "" for integers, switches and strings
+    field: str  # where the C FMU keeps it: time; ControllerInputs; ControllersOutputs; ControllersConfig
+    description: str
+    minimum: int | None = None
+    maximum: int | None = None
+
+
+MODE_TEXT = "Planner mode: " + ", ".join(f"{i} {mode}" for i, mode in enumerate(MODES))
+INPUTS = (("x_meas", "Measured x position of the car"), ("y_meas", "Measured y position of the car"))
+# Every output of the sensor, the planner and the tracker, in that order, with the Python blocks'
+# units (controllers/sensor.py, planner.py, heol.py); the two JSON strings are what logs carry.
+OUTPUTS = (
+    ("n_detected", "Integer", "", "sensor: obstacles seen so far"),
+    ("detected", "String", "", "sensor: the obstacles seen, in the order seen (JSON, as the log holds it)"),
+    ("x_ref", "Real", "m", "planner: active reference, x"),
+    ("y_ref", "Real", "m", "planner: active reference, y"),
+    ("vx_ref", "Real", "m/s", "planner: active reference, x speed"),
+    ("vy_ref", "Real", "m/s", "planner: active reference, y speed"),
+    ("u1_ref", "Real", "m/s", "planner: reference speed"),
+    ("u2_ref", "Real", "rad", "planner: reference heading"),
+    ("tau", "Real", "s", "planner: the reference's time shift"),
+    ("mode", "Integer", "", MODE_TEXT),
+    ("obstacle", "Real", "1", "planner: id of the obstacle bypassed, or -1"),
+    ("path", "String", "", "planner: the bypass's [x, y] points in m, [] for none (JSON, as the log holds it)"),
+    ("u1", "Real", "m/s", "tracker: linear speed command"),
+    ("u2", "Real", "rad", "tracker: heading command"),
+    ("Fhat_x", "Real", "m/s", "tracker: estimate of F, x (0 for pure pursuit)"),
+    ("Fhat_y", "Real", "m/s", "tracker: estimate of F, y (0 for pure pursuit)"),
+)
+
+
+def _variables() -> list[Variable]:
+    rows = [Variable("time", "independent", "Real", "s", "time", "Simulation time")]
+    rows += [Variable(name, "input", "Real", "m", name, text) for name, text in INPUTS]
+    rows += [Variable(name, "output", kind, unit, name, text) for name, kind, unit, text in OUTPUTS]
+    rows += [Variable(s.name, "parameter", s.type, s.unit or ("1" if s.type == "Real" else ""), s.field,
+                      s.description, s.minimum, s.maximum) for s in SETTINGS]
+    return rows
+
+
+VARIABLES: list[Variable] = _variables()
+VALUE_REFERENCES = {v.name: i for i, v in enumerate(VARIABLES)}
