@@ -65,8 +65,9 @@ def update_golden(request):
 
 @pytest.fixture(scope="session")
 def exported(tmp_path_factory, fmus):
-    """export(name, fmi_version=2): the folder where `cosim export` wrote that bundled scenario
-    (with that plant FMI version), exported once per session."""
+    """export(name, fmi_version=2, python=False): the folder where `cosim export` wrote that
+    bundled scenario (with that plant FMI version; the native controller FMUs, or the Python
+    ones), exported once per session."""
     import dataclasses
 
     from cosim.export.closed_loop import export
@@ -74,15 +75,16 @@ def exported(tmp_path_factory, fmus):
 
     done = {}
 
-    def get(name: str, fmi_version: int = 2) -> Path:
-        if (name, fmi_version) not in done:
+    def get(name: str, fmi_version: int = 2, python: bool = False) -> Path:
+        key = (name, fmi_version, python)
+        if key not in done:
             scenario, text = load(SCENARIOS / f"{name}.toml")
             scenario = dataclasses.replace(scenario, simulation=dataclasses.replace(scenario.simulation,
                                                                                     fmi_version=fmi_version))
-            folder = tmp_path_factory.mktemp(f"export-{name}-fmi{fmi_version}")
-            export(scenario, text, folder)
-            done[(name, fmi_version)] = folder
-        return done[(name, fmi_version)]
+            folder = tmp_path_factory.mktemp(f"export-{name}-fmi{fmi_version}{'-python' if python else ''}")
+            export(scenario, text, folder, python=python)
+            done[key] = folder
+        return done[key]
 
     return get
 

@@ -1,5 +1,6 @@
-"""`cosim export`: the controller FMUs (FMI 2.0 with pythonfmu, FMI 3.0 with pythonfmu3) and
-the closed loop as an SSP 1.0 archive."""
+"""`cosim export`: the controller FMUs (native by default, tests/test_native_fmu.py tests them
+as FMUs; with --python, FMI 2.0 with pythonfmu and FMI 3.0 with pythonfmu3) and the closed loop
+as an SSP 1.0 archive, with libcosim's and OMSimulator's step annotations."""
 
 from __future__ import annotations
 
@@ -24,7 +25,7 @@ from cosim.fmi.fmu import Fmu
 from cosim.log.logfile import read_log
 from cosim.loop.blocks import plant_parameters
 from cosim.loop.scenario import load
-from cosim.ssp.ssd import OSP, SSD, SSV, read_ssp
+from cosim.ssp.ssd import OMS, OSP, SSC, SSD, SSV, read_ssp
 from cosim.ssp.run import run_ssp
 from conftest import ROOT, SCENARIOS
 
@@ -38,25 +39,29 @@ def cosim(*args):
                           env=os.environ.copy())
 
 
-def test_the_command_writes_both_controller_fmus_and_the_ssp(tmp_path, fmus):
-    result = cosim("export", "heol_nominal", "--out", tmp_path)
+@pytest.mark.parametrize("python", [False, True], ids=["native", "python"])
+def test_the_command_writes_both_controller_fmus_and_the_ssp(tmp_path, fmus, python):
+    result = cosim("export", "heol_nominal", "--out", tmp_path, *(["--python"] if python else []))
     assert result.returncode == 0, result.stderr
     names = sorted(p.name for p in tmp_path.iterdir())
     assert names == ["heol_nominal.ssp", "heol_nominal_controller_fmi2.fmu", "heol_nominal_controller_fmi3.fmu"]
     for line, name in zip(result.stdout.splitlines(), ["fmi2.fmu", "fmi3.fmu", ".ssp"]):
         assert line.endswith(name)
+    tool = read_model_description(str(tmp_path / "heol_nominal_controller_fmi2.fmu")).generationTool
+    assert tool.startswith("PythonFMU" if python else "dubins-cosim")
 
 
+@pytest.mark.parametrize("python", [False, True], ids=["native", "python"])
 @pytest.mark.parametrize("version", [2, 3])
-def test_the_controller_fmu_passes_fmpy_validation_and_declares_its_interface(exported, version):
-    path = exported("mfpc_perturbed") / f"mfpc_perturbed_controller_fmi{version}.fmu"
+def test_the_controller_fmu_passes_fmpy_validation_and_declares_its_interface(exported, version, python):
+    path = exported("mfpc_perturbed", python=python) / f"mfpc_perturbed_controller_fmi{version}.fmu"
     assert validate_fmu(str(path)) == []
     md = read_model_description(str(path))
     by_causality = {}
     for v in md.modelVariables:
         by_causality.setdefault(v.causality, {})[v.name] = v
     assert list(by_causality["input"]) == ["x_meas", "y_meas"]
-    assert set(by_causality["output"]) == SIGNALS
+    assert set(by_causality["output"]) == (SIGNALS if python else SIGNALS | {"path", "detected"})
     assert by_causality["output"]["mode"].type in ("Integer", "Int32")
     reals = [v for v in md.modelVariables if v.type in ("Real", "Float64")]
     assert all(v.unit for v in reals), [v.name for v in reals if not v.unit]
@@ -77,6 +82,9 @@ def test_the_instantiation_token_follows_the_scenario_and_sources(tmp_path):
 
 
 def test_the_ssd_validates_and_carries_the_plant_parameters_and_the_step(exported):
+    """libcosim's step annotation on the default experiment; OMSimulator's on the system (its
+    fixed-step master, named) and on every component (naming it), as OMSimulator's SSP reader
+    parses them (src/OMSimulatorPython: utils.parseSimulationInformation, System.processElements)."""
     path = exported("heol_perturbed") / "heol_perturbed.ssp"
     with zipfile.ZipFile(path) as archive:
         ssd = etree.fromstring(archive.read("SystemStructure.ssd"))
@@ -95,14 +103,25 @@ def test_the_ssd_validates_and_carries_the_plant_parameters_and_the_step(exporte
     assert links == set(LINKS)
     algorithm = ssd.find(f"{{{SSD}}}DefaultExperiment//{{{OSP}}}FixedStepAlgorithm")
     assert float(algorithm.get("baseStepSize")) == 0.01
+    oms = f"{{{SSD}}}Annotations/{{{SSC}}}Annotation[@type='org.openmodelica']/{{{OMS}}}Annotations/" \
+          f"{{{OMS}}}SimulationInformation"
+    (system,) = ssd.findall(f"{{{SSD}}}System/{oms}")
+    assert dict(system.attrib) == {"name": "fixed_step", "method": "oms_ma", "fixedStepSize": "0.01"}
+    components = ssd.findall(f"{{{SSD}}}System/{{{SSD}}}Elements/{{{SSD}}}Component")
+    assert [dict(c.find(oms).attrib) for c in components] == [{"name": "fixed_step"}] * 2
+    assert "xmlns:oms=\"https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd\"" in \
+        zipfile.ZipFile(path).read("SystemStructure.ssd").decode()
+    connectors = [c.get("name") for c in components[0].iter(f"{{{SSD}}}Connector")]
+    assert "u1" in connectors and "path" not in connectors  # the JSON strings are no connectors
     assert structure.step_s == 0.01 and structure.stop_time_s == scenario.simulation.stop_time_s
     assert ssd.find(f".//{{{SSV}}}ParameterSet") is not None
 
 
-def test_fmi3_controller_and_fmi3_plant_stepped_by_fmpy_give_the_masters_values(exported, scenario_logs):
+@pytest.mark.parametrize("python", [False, True], ids=["native", "python"])
+def test_fmi3_controller_and_fmi3_plant_stepped_by_fmpy_give_the_masters_values(exported, scenario_logs, python):
     """The FMI 3.0 pair, in our master through fmpy, against the scenario run by the master with
     its Python blocks (schedule jacobi: the FMU's outputs after doStep at t_k reach the plant at t_k+1)."""
-    folder = exported("heol_nominal", 3)
+    folder = exported("heol_nominal", 3, python)
     log_path = folder / "ssp-fmi3.mcap"
     run_ssp(folder / "heol_nominal.ssp", log_path, schedule="jacobi")
     ssp, reference = read_log(log_path), read_log(scenario_logs("heol_nominal", "jacobi", 3))
@@ -117,7 +136,7 @@ def test_fmi3_controller_and_fmi3_plant_stepped_by_fmpy_give_the_masters_values(
 def test_the_fmu_runs_its_own_copy_of_the_blocks_without_the_project_installed(exported, tmp_path):
     """In an interpreter that cannot import the project (no site: the editable install is not
     seen), the FMU imports the controllers it carries and gives the same outputs."""
-    fmu = exported("mfpc_perturbed") / "mfpc_perturbed_controller_fmi2.fmu"
+    fmu = exported("mfpc_perturbed", python=True) / "mfpc_perturbed_controller_fmi2.fmu"
     script = tmp_path / "host.py"
     script.write_text(
         "import json, sys\n"
@@ -149,7 +168,7 @@ def test_a_c_host_with_libpython_preloaded_runs_the_fmu(exported, tmp_path):
     interpreter's packages (numpy) on PYTHONPATH, as the README says."""
     libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("INSTSONAME")
     assert libpython.is_file(), f"this Python has no shared libpython ({libpython}): a C host cannot embed it"
-    fmu = exported("heol_nominal") / "heol_nominal_controller_fmi2.fmu"
+    fmu = exported("heol_nominal", python=True) / "heol_nominal_controller_fmi2.fmu"
     folder = tmp_path / "fmu"
     with zipfile.ZipFile(fmu) as archive:
         archive.extractall(folder)
@@ -174,8 +193,9 @@ def test_a_c_host_with_libpython_preloaded_runs_the_fmu(exported, tmp_path):
 
 
 @pytest.mark.parametrize("version", [2, 3])
-def test_the_settings_are_parameters_and_bad_values_are_refused_by_name(exported, version):
-    path = exported("heol_nominal") / f"heol_nominal_controller_fmi{version}.fmu"
+def test_the_python_fmus_settings_are_parameters_and_bad_values_are_refused_by_name(exported, version):
+    """(The native FMU refuses at exitInitializationMode: tests/test_native_fmu.py.)"""
+    path = exported("heol_nominal", python=True) / f"heol_nominal_controller_fmi{version}.fmu"
 
     def u1_after_one_second(parameters):
         with Fmu(path, instance_name="controller") as fmu:
@@ -213,20 +233,30 @@ def test_the_nmpc_baseline_is_not_exported_and_says_why(tmp_path):
     assert result.stderr.startswith("cosim: nmpc: the NMPC baseline is not exported") and "Traceback" not in result.stderr
 
 
-def test_two_exports_are_the_same_bytes(tmp_path, exported):
+@pytest.mark.parametrize("python", [False, True], ids=["native", "python"])
+def test_two_exports_are_the_same_bytes(tmp_path, exported, python):
     """An SSP and its FMUs can be checked into a repository and diffed: a second export, more
-    than the 2 s resolution of zip dates later, gives byte-identical files."""
+    than the 2 s resolution of zip dates later, gives byte-identical files (the native FMUs
+    built again, not taken from the cache)."""
+    import os
     import time
 
     from cosim.export.closed_loop import export
 
-    first = exported("heol_nominal")
+    first = exported("heol_nominal", python=python)
     time.sleep(max(0.0, 2.1 - (time.time() - min(p.stat().st_mtime for p in first.iterdir()))))
     scenario, text = load(SCENARIOS / "heol_nominal.toml")
-    export(scenario, text, tmp_path)
+    cache = os.environ["DUBINS_COSIM_CACHE"]
+    os.environ["DUBINS_COSIM_CACHE"] = str(tmp_path / "fresh-cache")
+    try:
+        export(scenario, text, tmp_path / "out", python=python)
+    finally:
+        os.environ["DUBINS_COSIM_CACHE"] = cache
+    assert python or (tmp_path / "fresh-cache").is_dir()
+    again = tmp_path / "out"
     names = sorted(p.name for p in first.iterdir())
-    assert names == sorted(p.name for p in tmp_path.iterdir())
+    assert names == sorted(p.name for p in again.iterdir())
     for name in names:
-        assert (tmp_path / name).read_bytes() == (first / name).read_bytes(), name
-    with zipfile.ZipFile(tmp_path / "heol_nominal.ssp") as archive:
+        assert (again / name).read_bytes() == (first / name).read_bytes(), name
+    with zipfile.ZipFile(again / "heol_nominal.ssp") as archive:
         assert {info.date_time for info in archive.infolist()} == {(1980, 1, 1, 0, 0, 0)}

@@ -105,10 +105,16 @@ def test_a_run_works_without_the_extras(tmp_path, fmus):
     assert "heol_nominal" in result.stdout
 
 
+def test_the_native_export_needs_no_extra(tmp_path, fmus):
+    result = _cosim_without_extras("export", "heol_nominal", "--out", tmp_path / "out")
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "out" / "heol_nominal_controller_fmi3.fmu").is_file()
+
+
 @pytest.mark.parametrize("command, extra", [
     (["run", "{nmpc}"], "nmpc"),
     (["campaign", "heol_nominal", "--runs", "2", "--dask", "local", "--quiet"], "dask"),
-    (["export", "heol_nominal"], "export"),
+    (["export", "heol_nominal", "--python"], "export"),
 ])
 def test_a_command_that_needs_a_missing_extra_names_it(tmp_path, fmus, command, extra):
     nmpc = tmp_path / "nmpc.toml"
@@ -143,5 +149,6 @@ def test_the_wheel_carries_the_layout_license_and_sources_without_warnings(tmp_p
     assert {"fmu_plant/c/model.c", "fmu_plant/c/fmi3.c", "cosim/scenarios/heol_nominal.toml",
             "cosim/export/slave_fmi2.py", "cosim/export/slave_fmi3.py", "cosim/ssp/ssd.py",
             "controllers/c/planner.c", "controllers/c/controllers.h", "controllers/c/README.md",
-            "cosim/native/binding.py"} <= names
+            "cosim/native/binding.py", "controllers/fmu/instance.c", "controllers/fmu/variables.h",
+            "fmu_plant/c/core.c", "fmu_plant/c/instance.h", "cosim/native/fmu.py"} <= names
     assert "License-Expression: MIT" in metadata

@@ -152,7 +152,8 @@ CASES = {
                           "component plant: parameter 'x00' is not a parameter or input"),
     "not the schema": (dict(ssd=_replace('</ssd:Connections>', '</ssd:Connections><ssd:Bogus/>')),
                        "does not follow the SSP 1.0 schema"),
-    "no step size": (dict(ssd=lambda text: re.sub(r"<ssd:Annotations>.*</ssd:Annotations>", "", text, flags=re.S)),
+    "no step size": (dict(ssd=lambda text: re.sub(r"(<ssd:DefaultExperiment[^>]*>)\s*<ssd:Annotations>.*?</ssd:Annotations>",
+                                                  r"\1", text, flags=re.S)),
                      "DefaultExperiment has no step size"),
 }
 

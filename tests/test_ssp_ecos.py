@@ -1,11 +1,15 @@
 """The exported SSP in a third toolchain: Ecos (ecospy, which needs the system library libtbb 12)
 loads the archive, applies the parameter set `initial_values` (Ecos applies the set named at
-init) and runs it for the whole stop time; the FMI 3.0 pair (controller FMU built with
-pythonfmu3, plant FMU) gives at every step the values of `cosim run` with schedule = "jacobi".
+init) and runs it for the whole stop time; the native controller FMU and the plant FMU (the
+FMI 3.0 pair, and the FMI 2.0 pair) give at every step the values of `cosim run` with
+schedule = "jacobi".
 
 Ecos's values read after step j are those libcosim gives (tests/test_ssp_libcosim.py)."""
 
 from __future__ import annotations
+
+import io
+import zipfile
 
 import numpy as np
 import pytest
@@ -18,6 +22,9 @@ from cosim.ssp.ssd import PARAMETER_SET
 @pytest.mark.parametrize("name, fmi_version", [("mfpc_perturbed", 3), ("heol_nominal", 2)])
 def test_ecos_runs_the_exported_ssp_like_our_jacobi_schedule(exported, scenario_logs, name, fmi_version):
     ssp = exported(name, fmi_version) / f"{name}.ssp"
+    with zipfile.ZipFile(ssp) as archive:  # the native controller FMU: C, no Python
+        controller = zipfile.ZipFile(io.BytesIO(archive.read(f"resources/{name}_controller_fmi{fmi_version}.fmu")))
+        assert any(n.endswith("/DubinsControllers.so") for n in controller.namelist())
     reference = read_log(scenario_logs(name, "jacobi", fmi_version))
     plant, controller = reference["/plant"], reference["/controller"]
     n = len(plant["x"]) - 1

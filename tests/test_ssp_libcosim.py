@@ -1,7 +1,8 @@
 """The exported SSP in another toolchain: libcosim (DNV/OSP, through libcosimpy) loads the
 archive as it is (step size from its annotation, the plant's parameter values, the
-connections), runs it for the whole stop time, and gives at every step the values of
-`cosim run` of the same scenario with schedule = "jacobi".
+connections; the native controller FMU, plain C, with the scenario's settings as its start
+values), runs it for the whole stop time, and gives at every step the values of `cosim run` of
+the same scenario with schedule = "jacobi".
 
 libcosim's last-value observer, read after step j (t_j), gives the plant's outputs at t_j, the
 controller's outputs after its step from t_j-1 (our log's step j-1 of the controller) and the
@@ -10,6 +11,7 @@ plant's inputs it stepped with from t_j-1 (our log's step j-1 of the plant's inp
 
 from __future__ import annotations
 
+import io
 import zipfile
 
 import numpy as np
@@ -52,6 +54,9 @@ def libcosim_run(ssp, tmp_path, n_steps: int) -> dict[str, np.ndarray]:
 @pytest.mark.parametrize("name", ["heol_nominal", "mfpc_perturbed"])
 def test_libcosim_runs_the_exported_ssp_like_our_jacobi_schedule(exported, scenario_logs, tmp_path, name):
     ssp = exported(name) / f"{name}.ssp"
+    with zipfile.ZipFile(ssp) as archive:  # the native controller FMU: C, no Python
+        controller = zipfile.ZipFile(io.BytesIO(archive.read(f"resources/{name}_controller_fmi2.fmu")))
+        assert any(n.endswith("/DubinsControllers.so") for n in controller.namelist())
     reference = read_log(scenario_logs(name, "jacobi"))
     n = len(reference["/plant"]["x"]) - 1
     got = libcosim_run(ssp, tmp_path, n)

@@ -154,11 +154,12 @@ def command_export(args) -> int:
 
     out = out_folder("--out", args.out)
     path, scenario, text = load_scenario(args.scenario)
-    for package in ("pythonfmu", "pythonfmu3"):
-        require(f"{package}.builder", "export", "`cosim export` (the controller FMUs)")
+    if args.python:
+        for package in ("pythonfmu", "pythonfmu3"):
+            require(f"{package}.builder", "export", "`cosim export --python` (the Python controller FMUs)")
     from cosim.export.closed_loop import export
 
-    for kind, written in export(scenario, text, out, progress=progress).items():
+    for kind, written in export(scenario, text, out, progress=progress, python=args.python).items():
         print(f"{kind:<16} {written}")
     return 0
 
@@ -204,12 +205,17 @@ def add_commands(commands) -> None:
 
     export = add_command(
         commands, "export", "write a scenario's controller FMUs and its closed loop as an SSP archive",
-        "The controller FMUs (FMI 2.0 and 3.0) hold the scenario's sensor, planner and tracker; the SSP archive "
-        "holds them with the plant FMU, connected, for libcosim, OMSimulator or Ecos (docs/toolchains.md). "
-        "Needs the `export` extra.",
+        "The controller FMUs (FMI 2.0 and 3.0) hold the scenario's sensor, planner and tracker, in C: they need "
+        "only libc and libm in the host, and every setting of the scenario is a parameter (the README's "
+        "\"Using the controllers in another toolchain\"). The SSP archive holds the FMUs of the scenario's FMI "
+        "version with the plant FMU, connected, with the step in libcosim's and OMSimulator's annotations. "
+        "--python writes the Python controller FMUs instead (pythonfmu, the `export` extra), which run the "
+        "Python classes in a host that carries CPython and numpy.",
         "cosim export heol_nominal --out export/", EXIT_CODES["write"], command_export)
     export.add_argument("scenario", metavar="SCENARIO", help="scenario file or bundled name")
     export.add_argument("-o", "--out", type=Path, required=True, metavar="DIR", help="folder to write into")
+    export.add_argument("--python", action="store_true",
+                        help="the Python controller FMUs (pythonfmu, pythonfmu3) instead of the native ones")
 
 
 def _table_options(command) -> None:

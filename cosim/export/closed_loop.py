@@ -1,9 +1,12 @@
-"""`cosim export`: a scenario out of Python. It writes the controller FMUs (FMI 2.0 and 3.0,
-cosim.export.controller_fmu) and DIR/<scenario>.ssp, an SSP 1.0 archive of the closed loop:
-the plant FMU and the controller FMU of the scenario's FMI version as components, their
-connections (measured position to the controller, u1 and u2 to the plant), the plant's
-parameter values (start position, disturbance, noise, seeds) and the default experiment with
-the step in libcosim's annotation.
+"""`cosim export`: a scenario out of Python. It writes the controller FMUs (FMI 2.0 and 3.0):
+the native ones (cosim.native.fmu: the C controllers, plain C with libc and libm), or with
+python=True the Python ones (cosim.export.controller_fmu: pythonfmu, pythonfmu3); and
+DIR/<scenario>.ssp, an SSP 1.0 archive of the closed loop: the plant FMU and the controller FMU
+of the scenario's FMI version as components, their connections (measured position to the
+controller, u1 and u2 to the plant), the plant's parameter values (start position, disturbance,
+noise, seeds) and the default experiment with the step in libcosim's and OMSimulator's
+annotations (cosim.ssp.ssd). The native FMU's JSON strings (`path`, `detected`), which only
+logs need, are not among the SSP's connectors.
 
 The controller comes first in the archive: a master that steps components in that order with
 fresh values (our gauss-seidel) gives the scenario run's plant signals; one that exchanges
@@ -12,16 +15,19 @@ values at communication points (libcosim, our jacobi) gives those of `schedule =
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 from fmpy import read_model_description
 
 from cosim.export.controller_fmu import build as build_controller
+from cosim.export.controller_fmu import file_name
 from cosim.export.interface import UNITS
 from cosim.fmi.block import unit_of
 from cosim.fmi.fmu import KINDS
+from cosim.errors import UsageError
 from cosim.loop.blocks import plant_parameters
-from cosim.loop.scenario import Scenario
+from cosim.loop.scenario import Nmpc, Scenario
 from cosim.ssp.ssd import Component, Connector, Link, Parameter, SystemStructure, write_ssp
 from fmu_plant.build import cached_fmu
 
@@ -31,10 +37,10 @@ LINKS = (("plant", "x_meas", "controller", "x_meas"), ("plant", "y_meas", "contr
 
 def connectors(md) -> list[Connector]:
     """The inputs and outputs of an FMU (md: its model description) as SSD connectors, with
-    their types and units."""
+    their types and units; not its strings, which engines need not exchange."""
     found = []
     for v in md.modelVariables:
-        if v.causality in ("input", "output"):
+        if v.causality in ("input", "output") and KINDS[v.type] != "String":
             kind = KINDS[v.type]
             found.append(Connector(v.name, v.causality, kind, unit_of(v) if kind == "Real" else None))
     return found
@@ -53,10 +59,27 @@ def plant_component(scenario: Scenario, fmu: Path, source: str) -> Component:
     return Component("plant", source, connectors(md), parameters)
 
 
-def export(scenario: Scenario, scenario_text: str, out_dir: Path, progress=None) -> dict[str, Path]:
-    """Write the controller FMUs and the SSP archive; the paths written, by kind."""
+def native_controller(scenario: Scenario, out_dir: Path, fmi_version: int, progress=None) -> Path:
+    """DIR/<scenario>_controller_fmi<version>.fmu: the scenario's native controller FMU."""
+    from cosim.native.fmu import cached_fmu
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    target = out_dir / file_name(scenario, fmi_version)
+    shutil.copyfile(cached_fmu(scenario, fmi_version, log=progress), target)
+    return target
+
+
+def export(scenario: Scenario, scenario_text: str, out_dir: Path, progress=None, python: bool = False) -> dict[str, Path]:
+    """Write the controller FMUs (native, or with python=True the Python ones) and the SSP
+    archive; the paths written, by kind."""
+    if isinstance(scenario.controller, Nmpc):
+        raise UsageError(f"{scenario.name}: the NMPC baseline is not exported: its solver (casadi, a compiled library "
+                         "of about 100 MB) has no C version and would have to be installed in every host")
     out_dir = Path(out_dir)
-    written = {f"controller_fmi{v}": build_controller(scenario, scenario_text, out_dir, v) for v in (2, 3)}
+    if python:
+        written = {f"controller_fmi{v}": build_controller(scenario, scenario_text, out_dir, v) for v in (2, 3)}
+    else:
+        written = {f"controller_fmi{v}": native_controller(scenario, out_dir, v, progress) for v in (2, 3)}
     version = scenario.simulation.fmi_version
     plant = cached_fmu(version, log=progress)
     controller = written[f"controller_fmi{version}"]

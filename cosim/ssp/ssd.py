@@ -2,13 +2,25 @@
 and the default experiment, read with fmpy's SSD reader (validated against the SSP schemas
 fmpy ships) and written by us.
 
-The communication step travels in libcosim's (OSP's) annotation of the default experiment,
-the form libcosim reads:
+The communication step travels in two annotations, each engine reading its own. libcosim's
+(OSP's), on the default experiment:
 
     <ssd:DefaultExperiment startTime="0" stopTime="20">
       <ssd:Annotations>
         <ssc:Annotation type="com.opensimulationplatform">
           <osp:Algorithm><osp:FixedStepAlgorithm baseStepSize="0.01"/></osp:Algorithm>
+
+and OMSimulator's (its Python SSP reader, src/OMSimulatorPython/utils.py and system.py: a
+solver named on the system, which each component then names), on the system and on every
+component, the step being the solver's fixedStepSize:
+
+    <ssd:System name="...">  ...
+      <ssd:Annotations>
+        <ssc:Annotation type="org.openmodelica">
+          <oms:Annotations>
+            <oms:SimulationInformation name="fixed_step" method="oms_ma" fixedStepSize="0.01"/>
+    <ssd:Component name="..."> ...
+      <ssd:Annotations> ... <oms:SimulationInformation name="fixed_step"/> ...
 
 Bad input raises SspError with one line naming the archive, the element and the problem.
 """
@@ -29,12 +41,15 @@ SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 OSP_TYPE = "com.opensimulationplatform"
+OMS = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
+OMS_TYPE = "org.openmodelica"
+OMS_SOLVER = "fixed_step"  # the name the system gives its fixed-step master, and each component names
 SSD_NAME = "SystemStructure.ssd"
 FMU_TYPE = "application/x-fmu-sharedlibrary"
 # the name of every component's parameter set: libcosim applies each component's first set,
 # ecos the sets of the name given to init(parameter_set=...)
 PARAMETER_SET = "initial_values"
-for _prefix, _uri in (("ssd", SSD), ("ssc", SSC), ("ssv", SSV), ("osp", OSP)):
+for _prefix, _uri in (("ssd", SSD), ("ssc", SSC), ("ssv", SSV), ("osp", OSP), ("oms", OMS)):
     ET.register_namespace(_prefix, _uri)
 
 
@@ -99,6 +114,12 @@ def _value_text(value) -> str:
     return repr(value) if isinstance(value, float) else str(value)
 
 
+def _oms_annotation(parent: ET.Element, **information: str) -> None:
+    """OMSimulator's annotation: its SimulationInformation with these attributes."""
+    annotation = ET.SubElement(ET.SubElement(parent, _q(SSD, "Annotations")), _q(SSC, "Annotation"), type=OMS_TYPE)
+    ET.SubElement(ET.SubElement(annotation, _q(OMS, "Annotations")), _q(OMS, "SimulationInformation"), information)
+
+
 def to_xml(system: SystemStructure) -> bytes:
     """The SystemStructure.ssd of the system."""
     root = ET.Element(_q(SSD, "SystemStructureDescription"), name=system.name, version="1.0")
@@ -120,11 +141,15 @@ def to_xml(system: SystemStructure) -> bytes:
                 attributes = {"value": p.value, **({"unit": p.unit} if p.unit and p.type == "Real" else {})}
                 ET.SubElement(ET.SubElement(parameters, _q(SSV, "Parameter"), name=p.name), _q(SSV, p.type),
                               attributes)
+        if system.step_s is not None:
+            _oms_annotation(element, name=OMS_SOLVER)
     links = ET.SubElement(top, _q(SSD, "Connections"))
     for link in system.connections:
         ET.SubElement(links, _q(SSD, "Connection"), startElement=link.start_element,
                       startConnector=link.start_connector, endElement=link.end_element,
                       endConnector=link.end_connector)
+    if system.step_s is not None:
+        _oms_annotation(top, name=OMS_SOLVER, method="oms_ma", fixedStepSize=_value_text(system.step_s))
     if system.units:
         units = ET.SubElement(root, _q(SSD, "Units"))
         for name, exponents in sorted(system.units.items()):
