@@ -66,6 +66,10 @@ def _plan(args) -> list[tuple]:
     plans = []
     for name in names:
         path, scenario, text = load_scenario(name, fmi, args.schedule)
+        if args.controllers == "native":
+            from cosim.loop.native import check
+
+            check(scenario)
         log = out_file("--out", args.out or RUNS / f"{scenario.name}.mcap", inputs=(path, args.fmu))
         figures = None
         if args.plots:
@@ -96,7 +100,8 @@ def command_run(args) -> int:
     for scenario, text, log_path, figures in plans:
         _note_leftovers(log_path)
         live = (args.live_host, args.live_port) if args.live else None
-        done = run(scenario, text, log_path, fmu=args.fmu, progress=progress, live=live)
+        done = run(scenario, text, log_path, fmu=args.fmu, progress=progress, live=live,
+                   controllers=args.controllers or "python")
         if figures is not None:
             from cosim.analysis.plots import write_figures
 
@@ -113,6 +118,7 @@ def _run_ssp(args) -> int:
     """cosim run SYSTEM.ssp: any SSP system of co-simulation FMUs, logged to MCAP."""
     path = Path(args.scenario)
     given = [option for option, used in (("--all", args.all), ("--fmi", args.fmi is not None),
+                                         ("--controllers", args.controllers is not None),
                                          ("--fmu", args.fmu is not None), ("--live", args.live), ("--plots", args.plots),
                                          ("--plots-dir", args.plots_dir is not None), ("--wide", args.wide),
                                          ("--csv", args.format == "csv"), ("--json", args.format == "json")) if used]
@@ -182,6 +188,9 @@ def add_commands(commands) -> None:
     run.add_argument("--fmi", type=int, choices=(2, 3), help="FMI version of the plant FMU (default: the scenario's)")
     run.add_argument("--schedule", choices=("gauss-seidel", "jacobi"),
                      help="the master's schedule (default: the scenario's, gauss-seidel unless it says)")
+    run.add_argument("--controllers", choices=("python", "native"),
+                     help="the controllers: the Python blocks (default) or the scenario's native controller FMU "
+                          "(C, built on first use; the same log channels)")
     run.add_argument("-o", "--out", type=Path, metavar="FILE", help="log file (default: runs/<scenario>.mcap)")
     run.add_argument("--fmu", type=Path, metavar="FILE", help=FMU_HELP)
     run.add_argument("--plots", action="store_true", help="also write the paper's figures, beside the log in "

@@ -86,6 +86,23 @@ class FmuBlock:
         self._io.advance([inputs[signal] for signal in self._real_in], t, h)
 
 
+class SampledFmu:
+    """A co-simulation FMU of a discrete-time controller as a sampled block of the master: its
+    doStep(t_k, h) computes its outputs at t_k from the inputs set at t_k (as the exported
+    controller FMUs do), so that step(k, t, inputs) sets the inputs, steps the FMU from t_k by
+    its sampling period and reads the outputs. The master then schedules it as any sampled
+    block (under gauss-seidel its outputs at t_k feed a simulator stepping from t_k; under
+    jacobi they reach it one step later), and times its step."""
+
+    def __init__(self, block: FmuBlock, step_s: float):
+        self.block, self.step_s = block, step_s
+        self.name, self.inputs, self.outputs, self.defaults = block.name, block.inputs, block.outputs, block.defaults
+
+    def step(self, k: int, t: float, inputs: Mapping[str, Any]) -> dict[str, Any]:
+        self.block.advance(t, self.step_s, inputs)
+        return self.block.read(t + self.step_s)
+
+
 def _start(variable):
     """An input's start value as a number (FMI requires inputs to have one; 0 if it has none)."""
     kind = KINDS.get(variable.type)

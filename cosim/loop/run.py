@@ -1,8 +1,9 @@
-"""One run of a scenario: the plant FMU and the scenario's controller blocks (cosim.loop.blocks),
-connected, observed by the MCAP logger."""
+"""One run of a scenario: the plant FMU and the scenario's controller blocks (cosim.loop.blocks)
+or its native controller FMU (cosim.loop.native), connected, observed by the MCAP logger."""
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import sys
@@ -20,6 +21,7 @@ from cosim.fmi.block import FmuBlock
 from cosim.fmi.fmu import Fmu
 from cosim.log.mcap_log import McapLogger
 from cosim.log.recorder import Log, SignalRecorder
+from cosim.loop import native
 from cosim.loop.blocks import PLANT_INPUTS, PLANT_OUTPUTS, POSITION_BOUND_M, plant_parameters, system
 from cosim.loop.scenario import Scenario, to_record
 from cosim.loop.scene import Scene
@@ -39,6 +41,12 @@ def _read_member(fmu: Path, name: str) -> bytes | None:
         return archive.read(name) if name in archive.namelist() else None
 
 
+def fmu_identity(fmu: Path, md) -> dict[str, str]:
+    """An FMU's `fmu` record: its file, sha256, instantiation token and FMI version."""
+    return {"file": fmu.name, "sha256": hashlib.sha256(fmu.read_bytes()).hexdigest(),
+            "instantiation_token": md.guid, "fmi_version": md.fmiVersion}
+
+
 def log_metadata(scenario: Scenario, fmu: Path, md) -> dict[str, dict[str, str]]:
     """The `scenario` (resolved, one JSON value per table), `versions` and `fmu` records of a log
     (md: the FMU's model description, as fmpy reads it)."""
@@ -46,9 +54,7 @@ def log_metadata(scenario: Scenario, fmu: Path, md) -> dict[str, dict[str, str]]
     versions = {"dubins-cosim": project_version(), "fmpy": fmpy.__version__, "numpy": np.__version__,
                 "python": sys.version.split()[0], "fmi": md.fmiVersion,
                 "compiler": build.get("compiler", "unknown"), "cmake": build.get("cmake", "unknown")}
-    identity = {"file": fmu.name, "sha256": hashlib.sha256(fmu.read_bytes()).hexdigest(),
-                "instantiation_token": md.guid, "fmi_version": md.fmiVersion}
-    return {"scenario": to_record(scenario), "versions": versions, "fmu": identity}
+    return {"scenario": to_record(scenario), "versions": versions, "fmu": fmu_identity(fmu, md)}
 
 
 @dataclass
@@ -87,25 +93,41 @@ def controller_ns(execution: Execution) -> np.ndarray:
 
 
 def run(scenario: Scenario, scenario_text: str, log_path: str | Path, fmu: Path | None = None,
-        progress=None, live: tuple[str, int] | None = None) -> RunResult:
+        progress=None, live: tuple[str, int] | None = None, controllers: str = "python") -> RunResult:
     """Run the scenario and write its log; a failed run still leaves a finished log with the error.
 
     live: (host, port) of a Foxglove WebSocket server that streams the same channels as the
-    log while the run is paced to real time; None: nothing listens."""
+    log while the run is paced to real time; None: nothing listens. controllers: "python" (the
+    blocks) or "native" (the scenario's native controller FMU, of the plant's FMI version,
+    built into the cache on first use; its identity in the log's `fmu.controllers` record)."""
+    if controllers == "native":
+        native.check(scenario)
+        from cosim.native.fmu import cached_fmu as cached_controller_fmu
+
+        controller_fmu = cached_controller_fmu(scenario, scenario.simulation.fmi_version, log=progress)
     # our own build is checked by the tests; another FMU is checked against the FMI schema
     own = fmu is None
     fmu = Path(fmu) if fmu is not None else cached_fmu(scenario.simulation.fmi_version, log=progress)
     server = None
-    with Fmu(fmu, instance_name="plant", validate=not own) as instance:
+    with contextlib.ExitStack() as stack:
+        instance = stack.enter_context(Fmu(fmu, instance_name="plant", validate=not own))
+        metadata = log_metadata(scenario, fmu, instance.model_description)
+        if controllers == "native":
+            controller = stack.enter_context(Fmu(controller_fmu, instance_name=native.NAME, validate=False))
+            metadata["fmu.controllers"] = fmu_identity(controller_fmu, controller.model_description)
         logger = McapLogger(
-            log_path, log_metadata(scenario, fmu, instance.model_description),
+            log_path, metadata,
             attachments=[("scenario.toml", "application/toml", scenario_text.encode()),
                          ("modelDescription.xml", "application/xml", _read_member(fmu, "modelDescription.xml"))],
             extras=[Scene(scenario)],
         )
         recorder = SignalRecorder(logger.metadata)
-        execution = system(scenario, plant_block(instance, plant_parameters(scenario)),
-                           [logger, recorder] if live is None else [logger, recorder, Pacer()])
+        observers = [logger, recorder] if live is None else [logger, recorder, Pacer()]
+        plant = plant_block(instance, plant_parameters(scenario))
+        if controllers == "native":
+            execution = native.system(scenario, plant, native.controllers_block(controller, scenario), observers)
+        else:
+            execution = system(scenario, plant, observers)
         if live is not None:
             try:
                 server = foxglove.start_server(name="dubins-cosim", host=live[0], port=live[1], context=logger.context)
