@@ -29,6 +29,7 @@ from cosim.fmi.fmu import Fmu
 from cosim.analysis.metrics import Metrics, compute
 from cosim.log.recorder import Log, SignalRecorder
 from cosim.loop.scenario import Scenario, ScenarioError, from_dict, to_dict, to_record
+from cosim.loop import native
 from cosim.loop.blocks import plant_parameters, system
 from cosim.loop.run import controller_ns, plant_block
 
@@ -151,7 +152,7 @@ def run_scenario(base: Scenario, campaign_seed: int, index: int, varies: list[Va
 
 # -- one run, in whichever process ---------------------------------------------------------
 
-_instances: dict[str, Fmu] = {}  # one FMU instance per process and FMU file, reused run after run
+_instances: dict[tuple[str, str], Fmu] = {}  # one FMU instance per process, FMU file and name, reused run after run
 _files: dict[str, Path] = {}  # FMUs received as bytes, written once per process
 _folder: list[tuple[int, Path]] = []  # (process id, its private temporary folder), made on first use
 
@@ -194,15 +195,27 @@ def _fmu_file(fmu) -> Path:
     return _files[digest]
 
 
-def record(scenario: Scenario, fmu) -> tuple[Log, dict]:
-    """Run a scenario with no log file: its signals in memory, and its wall times (kept out of
-    the deterministic results): the controllers' median and mean us per step, the loop's seconds."""
+def _instance(fmu, name: str) -> Fmu:
+    """This process's instance of an FMU (a path or its bytes), made on first use."""
     folder = _private_folder()  # first: a forked worker starts afresh there
     path = str(_fmu_file(fmu))
-    if path not in _instances:
-        _instances[path] = Fmu(path, instance_name="plant", unzip_parent=folder)
+    if (path, name) not in _instances:
+        _instances[(path, name)] = Fmu(path, instance_name=name, unzip_parent=folder)
+    return _instances[(path, name)]
+
+
+def record(scenario: Scenario, fmu, controller_fmu=None) -> tuple[Log, dict]:
+    """Run a scenario with no log file: its signals in memory, and its wall times (kept out of
+    the deterministic results): the controllers' median and mean us per step, the loop's seconds.
+    controller_fmu: a native controller FMU (a path or its bytes) that runs the controllers,
+    set to the scenario's settings (cosim.loop.native), instead of the Python blocks."""
     recorder = SignalRecorder({"scenario": to_record(scenario)})
-    execution = system(scenario, plant_block(_instances[path], plant_parameters(scenario)), [recorder])
+    plant = plant_block(_instance(fmu, "plant"), plant_parameters(scenario))
+    if controller_fmu is None:
+        execution = system(scenario, plant, [recorder])
+    else:
+        controllers = native.controllers_block(_instance(controller_fmu, native.NAME), scenario)
+        execution = native.system(scenario, plant, controllers, [recorder])
     started = time.perf_counter()
     execution.run()
     loop_s = time.perf_counter() - started

@@ -29,6 +29,8 @@ EXIT_CODES = {
             "failed run (the others get their rows); 2 bad input, or no log could be read",
     "compare": "0 within tolerance; 1 outside tolerance, or a log is INCOMPLETE; 2 an input cannot be read",
     "write": "0 done; 1 a build or a write failed; 2 bad input, nothing written",
+    "b2b": "0 every output within tolerance at every step; 1 an output outside tolerance (the report says where "
+           "first), or a run or a build failed; 2 bad input, nothing run",
     "campaign": "0 every run completed; 1 some runs failed (rows with their error, logs kept); 2 bad input, "
                 "nothing run; 130/143 interrupted/terminated: nothing is written",
 }

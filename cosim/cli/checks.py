@@ -108,6 +108,25 @@ def check_plant_fmu(option: str, path: Path, fmi: int | None):
     return version
 
 
+def check_controller_fmu(option: str, path: Path, fmi: int | None):
+    """A native controller FMU: a co-simulation FMU with this platform's binary, the inputs and
+    outputs of cosim/native/settings.py, and the FMI version asked for (if any). Its FMI version."""
+    from cosim.native import settings
+
+    md = check_fmu_file(option, path)
+    version = int(md.fmiVersion.split(".")[0])
+    variables = {v.name: v for v in md.modelVariables}
+    wanted = [(name, "input") for name, _ in settings.INPUTS] + [(name, "output") for name, *_ in settings.OUTPUTS]
+    missing = [f"{causality} {name}" for name, causality in wanted
+               if name not in variables or variables[name].causality != causality]
+    if missing:
+        raise UsageError(f"{option} {path}: is not a native controller FMU of this project: it has no "
+                         f"{', no '.join(missing[:3])}")
+    if fmi is not None and fmi != version:
+        raise UsageError(f"--fmi {fmi} contradicts {option} {path}, which is an FMI {md.fmiVersion} FMU")
+    return version
+
+
 # -- outputs ---------------------------------------------------------------------------------
 
 

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from cosim.cli import EXIT_CODES, add_command
 from cosim.cli.checks import (
+    check_controller_fmu,
     check_plant_fmu,
     leftover_partials,
     load_scenario,
@@ -170,6 +171,33 @@ def command_export(args) -> int:
     return 0
 
 
+# -- cosim b2b --------------------------------------------------------------------------------
+
+
+def command_b2b(args) -> int:
+    import math
+
+    if not (math.isfinite(args.tol) and args.tol >= 0.0):
+        raise UsageError(f"--tol {args.tol}: must be a finite number >= 0")
+    fmi = args.fmi
+    if args.fmu is not None:
+        fmi = check_controller_fmu("--fmu", args.fmu, args.fmi)
+    _, scenario, _ = load_scenario(args.scenario, fmi)
+    from cosim.loop.native import check
+
+    check(scenario, "cosim b2b")
+    from cosim.analysis.fmu_back_to_back import format_report, run
+    from cosim.native.fmu import cached_fmu as cached_controller_fmu
+    from fmu_plant.build import cached_fmu
+
+    version = scenario.simulation.fmi_version
+    plant = cached_fmu(version, log=progress)
+    controller = args.fmu or cached_controller_fmu(scenario, version, log=progress)
+    report = run(scenario, plant, controller, args.tol, validate=args.fmu is not None)
+    print(format_report(report))
+    return 0 if report.ok else 1
+
+
 # -- the parsers -----------------------------------------------------------------------------
 
 
@@ -225,6 +253,27 @@ def add_commands(commands) -> None:
     export.add_argument("-o", "--out", type=Path, required=True, metavar="DIR", help="folder to write into")
     export.add_argument("--python", action="store_true",
                         help="the Python controller FMUs (pythonfmu, pythonfmu3) instead of the native ones")
+    add_b2b(commands)
+
+
+def add_b2b(commands) -> None:
+    from cosim.analysis.fmu_back_to_back import DEFAULT_TOLERANCE
+
+    b2b = add_command(
+        commands, "b2b", "run a scenario with the Python controllers and, fed the same positions, the native "
+                         "controller FMU, and compare every output",
+        "Model in the loop against software in the loop: the closed loop runs with the Python blocks and the plant "
+        "FMU (gauss-seidel); at every step the native controller FMU (the one `cosim export` writes, built on "
+        "first use, or --fmu) is given the same measured position through FMI and stepped, and each of its outputs "
+        "is compared with the blocks' (reals within --tol, mode, n_detected and the JSON strings equal). The "
+        "report gives, per output, the largest difference and the first step beyond the tolerance.",
+        "cosim b2b heol_nominal --fmi 3", EXIT_CODES["b2b"], command_b2b)
+    b2b.add_argument("scenario", metavar="SCENARIO", help="scenario file or bundled name (not NMPC)")
+    b2b.add_argument("--fmi", type=int, choices=(2, 3), help="FMI version of both FMUs (default: the scenario's)")
+    b2b.add_argument("--fmu", type=Path, metavar="FILE",
+                     help="this native controller FMU, as it is, instead of the scenario's own build")
+    b2b.add_argument("--tol", type=float, default=DEFAULT_TOLERANCE, metavar="TOL",
+                     help=f"tolerance on reals (default {DEFAULT_TOLERANCE:g})")
 
 
 def _table_options(command) -> None:

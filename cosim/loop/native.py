@@ -30,10 +30,10 @@ CONNECTIONS = ("plant.x_meas -> controllers.x_meas", "plant.y_meas -> controller
                "controllers.u1 -> plant.u1", "controllers.u2 -> plant.u2")
 
 
-def check(scenario: Scenario) -> None:
-    """A UsageError for a scenario the native controllers cannot run."""
+def check(scenario: Scenario, what: str = "--controllers native") -> None:
+    """A UsageError, naming `what` asked for them, for a scenario the native controllers cannot run."""
     if isinstance(scenario.controller, Nmpc):
-        raise UsageError(f"{scenario.name}: --controllers native: the NMPC baseline has no native controller "
+        raise UsageError(f"{scenario.name}: {what}: the NMPC baseline has no native controller "
                          "(its solver is casadi); run it with the Python controllers")
 
 
