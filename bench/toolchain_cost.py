@@ -3,14 +3,15 @@ in one process, medians of N runs of the whole 20 s (2000 steps), the runs takin
 
 - libcosim (libcosimpy) running the SSP archive: both FMUs, stepped by its fixed-step algorithm;
 - our master running the same archive (`cosim run x.ssp`): with its MCAP log, and without;
-- our master running the scenario as today (Python blocks, the plant FMU): with its MCAP log
-  (`cosim run heol_nominal`), and without.
+- our master running the scenario (Python blocks, the plant FMU): with its MCAP log
+  (`cosim run heol_nominal`), and without; and with the native controller FMU in place of the
+  blocks (`cosim run heol_nominal --controllers native`), with its log.
 
-    python bench/toolchain_cost.py [--repeat N]
+    python bench/toolchain_cost.py [--repeat N] [--python]
 
-The controller FMU runs the controllers in this same interpreter (pythonfmu embeds the host's
-Python), so the difference between the SSP rows and the scenario rows is the cost of the FMI
-layers around the Python blocks.
+The SSP holds the native controller FMU (C), or with --python the Python one, which runs the
+controllers in this same interpreter (pythonfmu embeds the host's Python): then the difference
+between the SSP rows and the scenario rows is the cost of the FMI layers around the Python blocks.
 """
 
 from __future__ import annotations
@@ -62,18 +63,21 @@ def scenario_unlogged_s(scenario) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--python", action="store_true", help="the SSP with the Python controller FMU")
     args = parser.parse_args()
     scenario, text = load(bundled_scenarios()["heol_nominal"])
     n = scenario.n_steps
     with tempfile.TemporaryDirectory() as folder:
         folder = Path(folder)
-        ssp = export(scenario, text, folder)["ssp"]
+        ssp = export(scenario, text, folder, python=args.python)["ssp"]
         cases = {
             "libcosim, SSP (both FMUs)": lambda: libcosim_s(ssp, n),
             "our master, SSP, MCAP log": lambda: run_ssp(ssp, folder / "ssp.mcap", schedule="jacobi").loop_s,
             "our master, SSP, no log": lambda: ssp_unlogged_s(ssp),
             "our master, scenario, MCAP log": lambda: run(scenario, text, folder / "scenario.mcap").loop_s,
             "our master, scenario, no log": lambda: scenario_unlogged_s(scenario),
+            "our master, native controllers, MCAP log": lambda: run(scenario, text, folder / "native.mcap",
+                                                                   controllers="native").loop_s,
         }
         times = {label: [] for label in cases}
         for _ in range(args.repeat):
@@ -81,10 +85,11 @@ def main() -> None:
                 times[label].append(case())
                 for log in folder.glob("*.mcap"):
                     log.unlink()
-    print(f"heol_nominal, {n} steps of {scenario.simulation.step_s} s, median of {args.repeat} runs")
-    print(f"{'toolchain':<34} {'us/step':>8}")
+    print(f"heol_nominal, {n} steps of {scenario.simulation.step_s} s, median of {args.repeat} runs, "
+          f"{'Python' if args.python else 'native'} controller FMU in the SSP")
+    print(f"{'toolchain':<42} {'us/step':>8}")
     for label, values in times.items():
-        print(f"{label:<34} {statistics.median(values) / n * 1e6:>8.1f}")
+        print(f"{label:<42} {statistics.median(values) / n * 1e6:>8.1f}")
 
 
 if __name__ == "__main__":

@@ -217,6 +217,19 @@ def test_the_python_fmus_settings_are_parameters_and_bad_values_are_refused_by_n
             fmu.do_step(0.0, 0.02)
 
 
+def test_a_missing_compiler_is_one_line(tmp_path):
+    """The native FMUs are built on first use: without a C compiler, one line and exit code 1."""
+    tools = tmp_path / "tools"  # a PATH with the interpreter alone
+    tools.mkdir()
+    (tools / "python3").symlink_to(sys.executable)
+    env = {"PATH": str(tools), "DUBINS_COSIM_CACHE": str(tmp_path / "cache"), "HOME": str(tmp_path)}
+    result = subprocess.run([sys.executable, "-m", "cosim.cli", "export", "heol_nominal", "--out", tmp_path / "out"],
+                            capture_output=True, text=True, env=env)
+    assert result.returncode == 1 and len(result.stderr.strip().splitlines()) == 1, result.stderr
+    assert result.stderr.startswith("cosim: no C compiler found") and "Traceback" not in result.stderr
+    assert not (tmp_path / "out").exists()
+
+
 def test_out_must_be_a_folder(tmp_path):
     taken = tmp_path / "taken.ssp"
     taken.write_text("mine")

@@ -301,3 +301,14 @@ def test_fmpy_compile_rebuilds_it_from_its_sources(native_fmu, version, tmp_path
             fmu.initialize(0.0, {})
             runs.append(_closed_loop(fmu, 1200)[0])
     assert runs[0] == runs[1]
+
+
+def test_the_masters_direct_reads_agree_with_fmpys_typed_calls(native_fmu, version):
+    """cosim.fmi.fmu.TypedReader: integers, booleans and strings in one call per type."""
+    names = ["synchronisation.enabled", "mode", "path", "obstacle_count", "detected", "n_detected"]
+    with Fmu(native_fmu("heol_nominal", version), instance_name="controller") as fmu:
+        fmu.initialize(0.0, {"synchronisation.enabled": True})
+        reader = fmu.reader(names)
+        _closed_loop(fmu, 900)
+        expected = [int(v) if isinstance(v, bool) else v for v in (fmu.get(name) for name in names)]
+        assert reader.read() == expected and expected[0] == 1 and expected[2] != "[]"

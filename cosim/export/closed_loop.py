@@ -63,9 +63,10 @@ def native_controller(scenario: Scenario, out_dir: Path, fmi_version: int, progr
     """DIR/<scenario>_controller_fmi<version>.fmu: the scenario's native controller FMU."""
     from cosim.native.fmu import cached_fmu
 
+    built = cached_fmu(scenario, fmi_version, log=progress)
     out_dir.mkdir(parents=True, exist_ok=True)
     target = out_dir / file_name(scenario, fmi_version)
-    shutil.copyfile(cached_fmu(scenario, fmi_version, log=progress), target)
+    shutil.copyfile(built, target)
     return target
 
 

@@ -2,8 +2,9 @@
 3.0, whichever the file is), its inputs and outputs (and, if asked, its locals) as signals
 named as in its model description, with the units it declares ("1" where it declares none).
 
-Real variables go through preallocated direct calls (cosim.fmi.fmu.StepIO); integer, boolean
-and string variables through fmpy's typed calls, booleans read as 0 or 1, strings as str.
+Real variables go through preallocated direct calls (cosim.fmi.fmu.StepIO), integer, boolean
+and string outputs too (cosim.fmi.fmu.TypedReader: booleans read as 0 or 1, strings as str);
+integer and boolean inputs through fmpy's typed calls.
 """
 
 from __future__ import annotations
@@ -67,12 +68,12 @@ class FmuBlock:
         self._other_in = [s for s in self.inputs if s not in self._real_in]
         self._other_out = [s for s in self.outputs if s not in self._real_out]
         self._io = fmu.step_io(self._real_in, self._real_out)
+        self._other = fmu.reader(self._other_out)
 
     def read(self, t: float) -> dict[str, Any]:
         values = dict(zip(self._real_out, self._io.read()))
-        for signal in self._other_out:
-            value = self.fmu.get(signal)
-            values[signal] = value if isinstance(value, str) else int(value)  # a Boolean as 0 or 1
+        if self._other_out:  # integers, booleans as 0 or 1, strings
+            values.update(zip(self._other_out, self._other.read()))
         for signal, bound in self.bounds:
             if not abs(values[signal]) <= bound:  # NaN fails too
                 unit = self.outputs[signal]

@@ -165,6 +165,10 @@ class Fmu:
         """Fast, preallocated read/set/step calls for a master's loop."""
         return StepIO(self, list(input_names), list(output_names))
 
+    def reader(self, names) -> TypedReader:
+        """Fast, preallocated reads of integer, boolean and string variables for a master's loop."""
+        return TypedReader(self, list(names))
+
     # -- FMU state -----------------------------------------------------------------------
 
     def get_state(self):
@@ -240,6 +244,54 @@ class StepIO:
         status = self._step(self._component, t, h, *self._step_tail)
         if status > 1:
             raise self._failed(status, "DoStep")
+
+
+# the direct getters of TypedReader: FMI version -> variable type -> (function suffix, C value type)
+_DIRECT = {2: {"Integer": ("Integer", ctypes.c_int32), "Boolean": ("Boolean", ctypes.c_int),
+               "String": ("String", ctypes.c_char_p)},
+           3: {"Int32": ("Int32", ctypes.c_int32), "Boolean": ("Boolean", ctypes.c_bool),
+               "String": ("String", ctypes.c_char_p)}}
+
+
+class TypedReader:
+    """Preallocated direct calls that read integer, boolean and string variables, one call per
+    type, for the hot loop of a master (fmpy's typed calls cost tens of microseconds each).
+    read() gives the values in the order of the names: integers and booleans as int, strings as
+    str. A variable of another type (an FMI 3.0 enumeration) is read through Fmu.get."""
+
+    def __init__(self, fmu: Fmu, names):
+        self.fmu, self.names = fmu, names
+        direct = _DIRECT[fmu.fmi_version]
+        dll, vr = fmu.raw.dll, ctypes.c_uint32
+        self._component = ctypes.c_void_p(fmu.raw.component)
+        self._calls, self._slow = [], []
+        for type_name, (suffix, value_type) in direct.items():
+            places = [i for i, name in enumerate(names) if fmu.variables[name].type == type_name]
+            if not places:
+                continue
+            n = len(places)
+            vrs = (vr * n)(*fmu.value_references([names[i] for i in places]))
+            values = (value_type * n)()
+            function = dll[f"fmi{fmu.fmi_version}Get{suffix}"]
+            function.restype = ctypes.c_int
+            args = (self._component, vrs, n, values) + ((n,) if fmu.fmi_version == 3 else ())
+            self._calls.append((function, args, values, places, suffix))
+        covered = {i for _, _, _, places, _ in self._calls for i in places}
+        self._slow = [(i, name) for i, name in enumerate(names) if i not in covered]
+
+    def read(self) -> list:
+        found = [None] * len(self.names)
+        for function, args, values, places, suffix in self._calls:
+            status = function(*args)
+            if status > 1:
+                logged = "; ".join(self.fmu.messages[-1:]) or "no message logged"
+                raise FmuError(f"fmi{self.fmu.fmi_version}Get{suffix} failed: {logged}", status)
+            for i, value in zip(places, values):
+                found[i] = value.decode() if suffix == "String" else int(value)
+        for i, name in self._slow:
+            value = self.fmu.get(name)
+            found[i] = value if isinstance(value, str) else int(value)
+        return found
 
 
 def _fmi2_callbacks(log) -> fmi2CallbackFunctions:

@@ -17,7 +17,7 @@ import tempfile
 from pathlib import Path
 
 import controllers
-from fmu_plant.build import cache_root
+from fmu_plant.build import BuildError, cache_root
 
 C_SOURCES = Path(controllers.__file__).parent / "c"
 # C99; no fused multiply-add (the Python rounds every product); sin and cos left as calls
@@ -27,9 +27,10 @@ FLAGS = ("-std=c99", "-O2", "-fPIC", "-ffp-contract=off", "-fno-builtin-sin", "-
 LIBRARY_NAME = "libcontrollers.so" if sys.platform != "darwin" else "libcontrollers.dylib"
 
 
-class NativeBuildError(RuntimeError):
+class NativeBuildError(BuildError):
     """The library could not be built; the message says why in one line (and the compiler's
-    output after it when it failed)."""
+    output after it when it failed). A BuildError, as the FMUs' builds raise: the command line
+    reports either in one line, exit code 1."""
 
 
 def sources() -> list[Path]:
