@@ -15,7 +15,7 @@ import pytest
 from conftest import GOLDEN, SCENARIOS
 from test_cli import cosim
 
-COMMANDS = ["run", "fmu", "export", "metrics", "plot", "layout", "compare", "replay", "recover", "campaign"]
+COMMANDS = ["run", "fmu", "export", "b2b", "metrics", "plot", "layout", "compare", "replay", "recover", "campaign"]
 
 
 def test_cosim_alone_lists_the_commands():
