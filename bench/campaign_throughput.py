@@ -1,7 +1,7 @@
 """Campaign throughput, side by side in one run on the same draws (N runs of heol_perturbed, no
-log kept): the master with the Python controllers, the native engine (each run's closed loop
-compiled: the plant's model and the C controllers) on 2 local workers, and the native engine on
-a 2-worker Dask LocalCluster (its start included). The last line is `ratio F`: the native
+log kept): the master with the Python controllers, the master with the native controller FMU,
+the native engine (each run's closed loop compiled: the plant's model and the C controllers) on 2
+local workers, and the native engine on a 2-worker Dask LocalCluster (its start included). The last line is `ratio F`: the native
 engine's runs/s on 2 local workers over the master's with the Python controllers (goal: F >= 20).
 
     python bench/campaign_throughput.py [--runs N] [--master-runs M] [--no-dask]
@@ -17,6 +17,7 @@ import time
 from cosim.campaigns import campaign
 from cosim.loop.scenario import load, to_dict
 from cosim.native.build import cached_library
+from cosim.native.fmu import cached_fmu as cached_controller_fmu
 from cosim.cli.checks import resolve_scenario
 from fmu_plant.build import cached_fmu
 
@@ -44,8 +45,11 @@ def main() -> None:
     cached_library()
     base = campaign.plain(to_dict(scenario))
     master = campaign.Plan(base, 0, (), "master", str(fmu))
+    master_native = campaign.Plan(base, 0, (), "master", str(fmu), str(cached_controller_fmu(scenario, 2)))
     native = campaign.Plan(base, 0, (), "native")
     figures = {"master, Python controllers, 2 local workers": (runs_per_s(master, args.master_runs), args.master_runs),
+               "master, native controller FMU, 2 local workers": (runs_per_s(master_native, args.master_runs),
+                                                                   args.master_runs),
                "native engine, 2 local workers": (runs_per_s(native, args.runs), args.runs)}
     if not args.no_dask:
         figures["native engine, Dask LocalCluster, 2 workers"] = (runs_per_s(native, args.runs, dask=True), args.runs)

@@ -32,6 +32,7 @@ from cosim.fmi.fmu import Fmu
 from cosim.analysis.metrics import Metrics, compute
 from cosim.log.recorder import Log, SignalRecorder
 from cosim.loop.scenario import Scenario, ScenarioError, from_dict, to_dict, to_record
+from cosim.loop import native
 from cosim.loop.blocks import plant_parameters, system
 from cosim.loop.run import controller_ns, plant_block
 
@@ -158,7 +159,7 @@ def run_scenario(base: Scenario, campaign_seed: int, index: int, varies: list[Va
 
 # -- one run, in whichever process ---------------------------------------------------------
 
-_instances: dict[str, Fmu] = {}  # one FMU instance per process and FMU file, reused run after run
+_instances: dict[tuple[str, str], Fmu] = {}  # one FMU instance per process, FMU file and name, reused run after run
 _files: dict[str, Path] = {}  # FMUs received as bytes, written once per process
 _folder: list[tuple[int, Path]] = []  # (process id, its private temporary folder), made on first use
 
@@ -201,16 +202,27 @@ def _fmu_file(fmu) -> Path:
     return _files[digest]
 
 
-def record(scenario: Scenario, fmu) -> tuple[Log, dict]:
-    """Run a scenario in the master with no log file: its signals in memory, and its wall times
-    (kept out of the deterministic results): the controllers' median and mean us per step, the
-    loop's seconds."""
+def _instance(fmu, name: str) -> Fmu:
+    """This process's instance of an FMU (a path or its bytes), made on first use."""
     folder = _private_folder()  # first: a forked worker starts afresh there
     path = str(_fmu_file(fmu))
-    if path not in _instances:
-        _instances[path] = Fmu(path, instance_name="plant", unzip_parent=folder)
+    if (path, name) not in _instances:
+        _instances[(path, name)] = Fmu(path, instance_name=name, unzip_parent=folder)
+    return _instances[(path, name)]
+
+
+def record(scenario: Scenario, fmu, controller_fmu=None) -> tuple[Log, dict]:
+    """Run a scenario with no log file: its signals in memory, and its wall times (kept out of
+    the deterministic results): the controllers' median and mean us per step, the loop's seconds.
+    controller_fmu: a native controller FMU (a path or its bytes) that runs the controllers,
+    set to the scenario's settings (cosim.loop.native), instead of the Python blocks."""
     recorder = SignalRecorder({"scenario": to_record(scenario)})
-    execution = system(scenario, plant_block(_instances[path], plant_parameters(scenario)), [recorder])
+    plant = plant_block(_instance(fmu, "plant"), plant_parameters(scenario))
+    if controller_fmu is None:
+        execution = system(scenario, plant, [recorder])
+    else:
+        controllers = native.controllers_block(_instance(controller_fmu, native.NAME), scenario)
+        execution = native.system(scenario, plant, controllers, [recorder])
     started = time.perf_counter()
     execution.run()
     loop_s = time.perf_counter() - started
@@ -235,14 +247,16 @@ ENGINES = ("native", "master")
 @dataclasses.dataclass(frozen=True)
 class Plan:
     """What every run of a campaign shares: the base scenario (as plain data), the campaign
-    seed, the values drawn, the engine, and for the master the plant FMU (a path, or its bytes
-    for Dask workers)."""
+    seed, the values drawn, the engine, and for the master the plant FMU and, when the native
+    controller FMU runs the controllers instead of the Python blocks, that FMU (each a path, or
+    its bytes for Dask workers; set to each run's settings, one controller FMU serves them all)."""
 
     base: dict
     seed: int
     varies: tuple[Vary, ...] = ()
     engine: str = "native"
     fmu: object = None
+    controller_fmu: object = None
 
 
 def run_one(plan: Plan, index: int, base: Scenario | None = None) -> tuple[dict, dict]:
@@ -253,7 +267,8 @@ def run_one(plan: Plan, index: int, base: Scenario | None = None) -> tuple[dict,
     drawn = drawn_values(plan.seed, index, list(plan.varies))
     try:
         scenario, drawn = run_scenario(base or from_dict(plan.base), plan.seed, index, list(plan.varies))
-        log, timing = record_native(scenario) if plan.engine == "native" else record(scenario, plan.fmu)
+        log, timing = record_native(scenario) if plan.engine == "native" else \
+            record(scenario, plan.fmu, plan.controller_fmu)
         metrics = compute(log, scenario).as_dict()
     except Exception as error:  # every failure of one run becomes its row: the campaign goes on
         return failed_row(index, drawn, f"{type(error).__name__}: {error}"), dict(FAILED_TIMING)
@@ -363,9 +378,9 @@ def _alone(plan: Plan, index: int) -> tuple[dict, dict]:
         return failed_row(index, {}, "the worker process died during this run"), dict(FAILED_TIMING)
 
 
-def _run_dask_chunk(plan: Plan, indices: list[int], fmu) -> list[tuple[dict, dict]]:
-    """A chunk on a Dask worker, the plant FMU (master engine) scattered once as bytes."""
-    return run_chunk(dataclasses.replace(plan, fmu=fmu), indices)
+def _run_dask_chunk(plan: Plan, indices: list[int], fmus) -> list[tuple[dict, dict]]:
+    """A chunk on a Dask worker, the FMUs (master engine) scattered once as bytes."""
+    return run_chunk(dataclasses.replace(plan, fmu=fmus[0], controller_fmu=fmus[1]), indices)
 
 
 def run_dask(plan: Plan, indices, address: str, workers: int, chunk: int = 1):
@@ -379,7 +394,8 @@ def run_dask(plan: Plan, indices, address: str, workers: int, chunk: int = 1):
     try:
         n_workers = len(client.scheduler_info()["workers"]) or workers
         yield n_workers
-        shared = client.scatter(Path(plan.fmu).read_bytes(), broadcast=True) if plan.engine == "master" else None
+        shared = client.scatter([Path(f).read_bytes() if f is not None else None for f in (plan.fmu, plan.controller_fmu)],
+                                broadcast=True) if plan.engine == "master" else (None, None)
         pending = chunks(indices, chunk)
         out: list = []
         while True:

@@ -43,6 +43,10 @@ def _engine(args, base) -> str:
     stderr where native was asked for (or is the default) and does not apply."""
     from cosim.native.engine import not_native
 
+    if args.controllers is not None:
+        if args.engine == "native":
+            raise UsageError("--controllers goes with --engine master (the native engine runs the C controllers)")
+        return "master"
     if args.engine == "master":
         return "master"
     reason = not_native(base, fmu_given=args.fmu is not None)
@@ -114,8 +118,15 @@ def command_campaign(args) -> int:
         from cosim.native.build import cached_library
 
         cached_library(log=progress)  # built once here, not by every worker at once
+    controller_fmu = None
+    if engine == "master" and args.controllers == "native":
+        from cosim.loop.native import check
+        from cosim.native.fmu import cached_fmu as cached_controller_fmu
+
+        check(base, "--controllers native")
+        controller_fmu = str(cached_controller_fmu(base, base.simulation.fmi_version, log=progress))
     plan = campaign.Plan(campaign.plain(campaign.to_dict(base)), args.seed, tuple(varies), engine,
-                         str(fmu) if engine == "master" else None)
+                         str(fmu) if engine == "master" else None, controller_fmu)
     chunk = _chunk(engine, args.runs, args.workers)
     out.mkdir(parents=True, exist_ok=True)
     table = campaign.Table(out / "runs.csv", campaign.columns(plan))
@@ -214,6 +225,9 @@ def add_commands(commands) -> None:
                           help="native: each run's closed loop compiled (the plant's model and the C controllers), "
                                "the default where it applies (every controller but NMPC, the bundled plant); master: "
                                "the co-simulation master with the Python controllers and the plant FMU")
+    campaign.add_argument("--controllers", choices=("python", "native"),
+                          help="with the master engine: the Python blocks (default) or the native controller FMU "
+                               "(given alone, it chooses the master engine)")
     campaign.add_argument("--until-bound", type=float, metavar="P",
                           help="stop once the exact 95 %% upper bound on the collision probability is below P "
                                "(at most --runs runs)")

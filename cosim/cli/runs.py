@@ -8,6 +8,7 @@ from pathlib import Path
 
 from cosim.cli import EXIT_CODES, add_command
 from cosim.cli.checks import (
+    check_controller_fmu,
     check_plant_fmu,
     leftover_partials,
     load_scenario,
@@ -66,6 +67,10 @@ def _plan(args) -> list[tuple]:
     plans = []
     for name in names:
         path, scenario, text = load_scenario(name, fmi, args.schedule)
+        if args.controllers == "native":
+            from cosim.loop.native import check
+
+            check(scenario)
         log = out_file("--out", args.out or RUNS / f"{scenario.name}.mcap", inputs=(path, args.fmu))
         figures = None
         if args.plots:
@@ -96,7 +101,8 @@ def command_run(args) -> int:
     for scenario, text, log_path, figures in plans:
         _note_leftovers(log_path)
         live = (args.live_host, args.live_port) if args.live else None
-        done = run(scenario, text, log_path, fmu=args.fmu, progress=progress, live=live)
+        done = run(scenario, text, log_path, fmu=args.fmu, progress=progress, live=live,
+                   controllers=args.controllers or "python")
         if figures is not None:
             from cosim.analysis.plots import write_figures
 
@@ -113,6 +119,7 @@ def _run_ssp(args) -> int:
     """cosim run SYSTEM.ssp: any SSP system of co-simulation FMUs, logged to MCAP."""
     path = Path(args.scenario)
     given = [option for option, used in (("--all", args.all), ("--fmi", args.fmi is not None),
+                                         ("--controllers", args.controllers is not None),
                                          ("--fmu", args.fmu is not None), ("--live", args.live), ("--plots", args.plots),
                                          ("--plots-dir", args.plots_dir is not None), ("--wide", args.wide),
                                          ("--csv", args.format == "csv"), ("--json", args.format == "json")) if used]
@@ -154,13 +161,41 @@ def command_export(args) -> int:
 
     out = out_folder("--out", args.out)
     path, scenario, text = load_scenario(args.scenario)
-    for package in ("pythonfmu", "pythonfmu3"):
-        require(f"{package}.builder", "export", "`cosim export` (the controller FMUs)")
+    if args.python:
+        for package in ("pythonfmu", "pythonfmu3"):
+            require(f"{package}.builder", "export", "`cosim export --python` (the Python controller FMUs)")
     from cosim.export.closed_loop import export
 
-    for kind, written in export(scenario, text, out, progress=progress).items():
+    for kind, written in export(scenario, text, out, progress=progress, python=args.python).items():
         print(f"{kind:<16} {written}")
     return 0
+
+
+# -- cosim b2b --------------------------------------------------------------------------------
+
+
+def command_b2b(args) -> int:
+    import math
+
+    if not (math.isfinite(args.tol) and args.tol >= 0.0):
+        raise UsageError(f"--tol {args.tol}: must be a finite number >= 0")
+    fmi = args.fmi
+    if args.fmu is not None:
+        fmi = check_controller_fmu("--fmu", args.fmu, args.fmi)
+    _, scenario, _ = load_scenario(args.scenario, fmi)
+    from cosim.loop.native import check
+
+    check(scenario, "cosim b2b")
+    from cosim.analysis.fmu_back_to_back import format_report, run
+    from cosim.native.fmu import cached_fmu as cached_controller_fmu
+    from fmu_plant.build import cached_fmu
+
+    version = scenario.simulation.fmi_version
+    plant = cached_fmu(version, log=progress)
+    controller = args.fmu or cached_controller_fmu(scenario, version, log=progress)
+    report = run(scenario, plant, controller, args.tol, validate=args.fmu is not None)
+    print(format_report(report))
+    return 0 if report.ok else 1
 
 
 # -- the parsers -----------------------------------------------------------------------------
@@ -181,6 +216,9 @@ def add_commands(commands) -> None:
     run.add_argument("--fmi", type=int, choices=(2, 3), help="FMI version of the plant FMU (default: the scenario's)")
     run.add_argument("--schedule", choices=("gauss-seidel", "jacobi"),
                      help="the master's schedule (default: the scenario's, gauss-seidel unless it says)")
+    run.add_argument("--controllers", choices=("python", "native"),
+                     help="the controllers: the Python blocks (default) or the scenario's native controller FMU "
+                          "(C, built on first use; the same log channels)")
     run.add_argument("-o", "--out", type=Path, metavar="FILE", help="log file (default: runs/<scenario>.mcap)")
     run.add_argument("--fmu", type=Path, metavar="FILE", help=FMU_HELP)
     run.add_argument("--plots", action="store_true", help="also write the paper's figures, beside the log in "
@@ -204,12 +242,38 @@ def add_commands(commands) -> None:
 
     export = add_command(
         commands, "export", "write a scenario's controller FMUs and its closed loop as an SSP archive",
-        "The controller FMUs (FMI 2.0 and 3.0) hold the scenario's sensor, planner and tracker; the SSP archive "
-        "holds them with the plant FMU, connected, for libcosim, OMSimulator or Ecos (docs/toolchains.md). "
-        "Needs the `export` extra.",
+        "The controller FMUs (FMI 2.0 and 3.0) hold the scenario's sensor, planner and tracker, in C: they need "
+        "only libc and libm in the host, and every setting of the scenario is a parameter (the README's "
+        "\"Using the controllers in another toolchain\"). The SSP archive holds the FMUs of the scenario's FMI "
+        "version with the plant FMU, connected, with the step in libcosim's and OMSimulator's annotations. "
+        "--python writes the Python controller FMUs instead (pythonfmu, the `export` extra), which run the "
+        "Python classes in a host that carries CPython and numpy.",
         "cosim export heol_nominal --out export/", EXIT_CODES["write"], command_export)
     export.add_argument("scenario", metavar="SCENARIO", help="scenario file or bundled name")
     export.add_argument("-o", "--out", type=Path, required=True, metavar="DIR", help="folder to write into")
+    export.add_argument("--python", action="store_true",
+                        help="the Python controller FMUs (pythonfmu, pythonfmu3) instead of the native ones")
+    add_b2b(commands)
+
+
+def add_b2b(commands) -> None:
+    from cosim.analysis.fmu_back_to_back import DEFAULT_TOLERANCE
+
+    b2b = add_command(
+        commands, "b2b", "run a scenario with the Python controllers and, fed the same positions, the native "
+                         "controller FMU, and compare every output",
+        "Model in the loop against software in the loop: the closed loop runs with the Python blocks and the plant "
+        "FMU (gauss-seidel); at every step the native controller FMU (the one `cosim export` writes, built on "
+        "first use, or --fmu) is given the same measured position through FMI and stepped, and each of its outputs "
+        "is compared with the blocks' (reals within --tol, mode, n_detected and the JSON strings equal). The "
+        "report gives, per output, the largest difference and the first step beyond the tolerance.",
+        "cosim b2b heol_nominal --fmi 3", EXIT_CODES["b2b"], command_b2b)
+    b2b.add_argument("scenario", metavar="SCENARIO", help="scenario file or bundled name (not NMPC)")
+    b2b.add_argument("--fmi", type=int, choices=(2, 3), help="FMI version of both FMUs (default: the scenario's)")
+    b2b.add_argument("--fmu", type=Path, metavar="FILE",
+                     help="this native controller FMU, as it is, instead of the scenario's own build")
+    b2b.add_argument("--tol", type=float, default=DEFAULT_TOLERANCE, metavar="TOL",
+                     help=f"tolerance on reals (default {DEFAULT_TOLERANCE:g})")
 
 
 def _table_options(command) -> None:

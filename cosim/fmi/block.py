@@ -2,8 +2,9 @@
 3.0, whichever the file is), its inputs and outputs (and, if asked, its locals) as signals
 named as in its model description, with the units it declares ("1" where it declares none).
 
-Real variables go through preallocated direct calls (cosim.fmi.fmu.StepIO); integer and
-boolean variables through fmpy's typed calls, booleans read as 0 or 1.
+Real variables go through preallocated direct calls (cosim.fmi.fmu.StepIO), integer, boolean
+and string outputs too (cosim.fmi.fmu.TypedReader: booleans read as 0 or 1, strings as str);
+integer and boolean inputs through fmpy's typed calls.
 """
 
 from __future__ import annotations
@@ -67,11 +68,12 @@ class FmuBlock:
         self._other_in = [s for s in self.inputs if s not in self._real_in]
         self._other_out = [s for s in self.outputs if s not in self._real_out]
         self._io = fmu.step_io(self._real_in, self._real_out)
+        self._other = fmu.reader(self._other_out)
 
     def read(self, t: float) -> dict[str, Any]:
         values = dict(zip(self._real_out, self._io.read()))
-        for signal in self._other_out:
-            values[signal] = int(self.fmu.get(signal))  # a Boolean as 0 or 1: a number in the log
+        if self._other_out:  # integers, booleans as 0 or 1, strings
+            values.update(zip(self._other_out, self._other.read()))
         for signal, bound in self.bounds:
             if not abs(values[signal]) <= bound:  # NaN fails too
                 unit = self.outputs[signal]
@@ -85,9 +87,28 @@ class FmuBlock:
         self._io.advance([inputs[signal] for signal in self._real_in], t, h)
 
 
+class SampledFmu:
+    """A co-simulation FMU of a discrete-time controller as a sampled block of the master: its
+    doStep(t_k, h) computes its outputs at t_k from the inputs set at t_k (as the exported
+    controller FMUs do), so that step(k, t, inputs) sets the inputs, steps the FMU from t_k by
+    its sampling period and reads the outputs. The master then schedules it as any sampled
+    block (under gauss-seidel its outputs at t_k feed a simulator stepping from t_k; under
+    jacobi they reach it one step later), and times its step."""
+
+    def __init__(self, block: FmuBlock, step_s: float):
+        self.block, self.step_s = block, step_s
+        self.name, self.inputs, self.outputs, self.defaults = block.name, block.inputs, block.outputs, block.defaults
+
+    def step(self, k: int, t: float, inputs: Mapping[str, Any]) -> dict[str, Any]:
+        self.block.advance(t, self.step_s, inputs)
+        return self.block.read(t + self.step_s)
+
+
 def _start(variable):
     """An input's start value as a number (FMI requires inputs to have one; 0 if it has none)."""
     kind = KINDS.get(variable.type)
+    if kind == "String":
+        return variable.start or ""
     if variable.start is None:
         return 0.0 if kind == "Real" else 0
     if kind == "Real":
