@@ -44,13 +44,15 @@ def write_log(path, log) -> None:
                                   data=data)
         for topic, signals in log.signals.items():
             schema = dict(log.schemas[topic])
-            schema["properties"] = {n: schema["properties"].get(n, {"type": "number", "nullable": True})
-                                    for n in signals}
+            schema["properties"] = {n: schema["properties"].get(n, {"type": "string"} if isinstance(v, list) else
+                                                                {"type": "number", "nullable": True})
+                                    for n, v in signals.items()}
             schema["required"] = list(signals)
             channel = writer.register_channel(topic, "json", writer.register_schema(
                 f"ssp.{topic[1:]}", "jsonschema", json.dumps(schema).encode()))
             for i, time in enumerate(log.log_times[topic]):
-                message = {n: None if not np.isfinite(v[i]) else float(v[i]) for n, v in signals.items()}
+                message = {n: v[i] if isinstance(v, list) else None if not np.isfinite(v[i]) else float(v[i])
+                           for n, v in signals.items()}
                 writer.add_message(channel, log_time=int(time), publish_time=int(time),
                                    data=json.dumps(message).encode())
         writer.finish()
@@ -103,9 +105,9 @@ def test_the_controller_s_ssp_parameters_are_the_scenario_s_settings(exported, t
                '</ssv:Parameters></ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding>'
                '</ssd:ParameterBindings>')
 
-    def margin(text: str) -> str:
+    def margin(text: str) -> str:  # the bindings come before the component's annotations
         start = text.index('<ssd:Component name="controller"')
-        end = text.index("</ssd:Component>", start)
+        end = min(text.index(tag, start) for tag in ("<ssd:Annotations>", "</ssd:Component>") if tag in text[start:])
         return text[:end] + binding + text[end:]
 
     ssp = edited(exported("heol_nominal") / "heol_nominal.ssp", tmp_path / "margin.ssp", ssd=margin)
@@ -168,7 +170,9 @@ def test_metrics_csv_and_json_give_one_record_per_component_output(jacobi_log):
                                                                                                  str(jacobi_log)]
     outputs = outputs.splitlines()
     assert outputs[0] == "log,component,output,unit,final,min,max,steps,final_time_s"
-    assert len(outputs) - 1 == len(json.loads(log.metadata["fmu.controller"]["outputs"])) + 5
+    strings = [n for n in json.loads(log.metadata["fmu.controller"]["outputs"]) if isinstance(log["/controller"][n], list)]
+    assert strings == ["detected", "path"]  # the JSON strings: no min or max
+    assert len(outputs) - 1 == len(json.loads(log.metadata["fmu.controller"]["outputs"])) - len(strings) + 5
     y = [float(v) for v in (log["/plant"]["y"][-1], log["/plant"]["y"].min(), log["/plant"]["y"].max())]
     assert f"{jacobi_log},plant,y,m,{y[0]!r},{y[1]!r},{y[2]!r},2000,20.0" in outputs
     document = json.loads(cosim("metrics", golden, jacobi_log, "--json").stdout)

@@ -105,8 +105,8 @@ def _component(log: Log, name: str) -> Component:
     if missing:
         raise LogError(f"component {name}: its channel {topic} has no field {missing[0]!r}, one of its outputs")
     schema = log.schemas.get(topic, {})
-    return Component(name, len(signals["t"]) - 1, float(signals["t"][-1]),
-                     [_output(name, output, signals[output], field_unit(schema, output)) for output in outputs])
+    figures = [_output(name, output, signals[output], field_unit(schema, output)) for output in outputs]
+    return Component(name, len(signals["t"]) - 1, float(signals["t"][-1]), [f for f in figures if f is not None])
 
 
 def _output_names(log: Log, component: str) -> list[str]:
@@ -123,9 +123,10 @@ def _output_names(log: Log, component: str) -> list[str]:
     return names
 
 
-def _output(component: str, name: str, values, unit: str | None) -> Output:
+def _output(component: str, name: str, values, unit: str | None) -> Output | None:
+    """An output's figures; None for a string output (a JSON text: nothing to take a min of)."""
     if not isinstance(values, np.ndarray):
-        raise LogError(f"component {component}: output {name} is not a number")
+        return None
     finite = values[np.isfinite(values)]
     low, high = (float(finite.min()), float(finite.max())) if finite.size else (float("nan"), float("nan"))
     return Output(name, unit, float(values[-1]), low, high)
@@ -173,6 +174,10 @@ def _scenario(log: Log, controller: str, text: bytes) -> Scenario:
     try:
         parameters = json.loads(log.metadata[f"fmu.{controller}"].get("parameters", "{}"))
         settings = {name: value for name, value in parameters.items() if name.partition(".")[0] in SETTINGS}
+        others = sorted(set(parameters) - set(settings))  # a native controller's reference, obstacles, kinds
+        if others:
+            raise ValueError(f"the SSD sets the controller's {others[0]}, which the attached scenario file does "
+                             "not follow")
         scenario = with_settings(parse(text.decode("utf-8"), SCENARIO_FILE), settings)
         stop = float(ssp["stop_time_s"])
     except (ScenarioError, UnicodeDecodeError, ValueError, AttributeError, KeyError) as error:

@@ -59,11 +59,12 @@ def plant_component(scenario: Scenario, fmu: Path, source: str) -> Component:
     return Component("plant", source, connectors(md), parameters)
 
 
-def native_controller(scenario: Scenario, out_dir: Path, fmi_version: int, progress=None) -> Path:
-    """DIR/<scenario>_controller_fmi<version>.fmu: the scenario's native controller FMU."""
+def native_controller(scenario: Scenario, scenario_text: str, out_dir: Path, fmi_version: int, progress=None) -> Path:
+    """DIR/<scenario>_controller_fmi<version>.fmu: the scenario's native controller FMU, with
+    its scenario file in resources/."""
     from cosim.native.fmu import cached_fmu
 
-    built = cached_fmu(scenario, fmi_version, log=progress)
+    built = cached_fmu(scenario, fmi_version, log=progress, scenario_text=scenario_text)
     out_dir.mkdir(parents=True, exist_ok=True)
     target = out_dir / file_name(scenario, fmi_version)
     shutil.copyfile(built, target)
@@ -80,7 +81,8 @@ def export(scenario: Scenario, scenario_text: str, out_dir: Path, progress=None,
     if python:
         written = {f"controller_fmi{v}": build_controller(scenario, scenario_text, out_dir, v) for v in (2, 3)}
     else:
-        written = {f"controller_fmi{v}": native_controller(scenario, out_dir, v, progress) for v in (2, 3)}
+        written = {f"controller_fmi{v}": native_controller(scenario, scenario_text, out_dir, v, progress)
+                   for v in (2, 3)}
     version = scenario.simulation.fmi_version
     plant = cached_fmu(version, log=progress)
     controller = written[f"controller_fmi{version}"]

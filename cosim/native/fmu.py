@@ -69,8 +69,10 @@ def instantiation_token(table: bytes) -> str:
     return "{" + str(uuid.uuid5(TOKEN_NAMESPACE, digest.hexdigest())) + "}"
 
 
-def content(scenario, fmi_version: int) -> FmuContent:
-    """What the scenario's controller FMU holds before compilation."""
+def content(scenario, fmi_version: int, scenario_text: str | None = None) -> FmuContent:
+    """What the scenario's controller FMU holds before compilation; with scenario_text, the
+    scenario file too, as resources/scenario.toml (what its start values come from: `cosim run
+    SYSTEM.ssp` attaches it to the log, for the closed loop's metrics)."""
     if fmi_version not in (2, 3):
         raise ScenarioError(f"FMI version {fmi_version}: the controller FMU is FMI 2 or 3")
     starts = start_values(scenario)
@@ -84,6 +86,8 @@ def content(scenario, fmi_version: int) -> FmuContent:
     simulation = scenario.simulation
     files = {f"sources/{name}": data for name, data in sources.items()}
     files["documentation/index.html"] = documentation_html(version, scenario.name, starts)
+    if scenario_text is not None:
+        files["resources/scenario.toml"] = scenario_text.encode("utf-8")
     if fmi_version == 2:
         files["modelDescription.xml"] = fmi2_model_description(token, version, starts, simulation.stop_time_s,
                                                                simulation.step_s, compiled)
@@ -94,10 +98,10 @@ def content(scenario, fmi_version: int) -> FmuContent:
     return FmuContent(files, C_FLAGS)
 
 
-def cached_fmu(scenario, fmi_version: int, log=None) -> Path:
+def cached_fmu(scenario, fmi_version: int, log=None, scenario_text: str | None = None) -> Path:
     """The scenario's controller FMU, from the cache ($DUBINS_COSIM_CACHE, else
-    ~/.cache/dubins-cosim), built there when missing."""
-    made = content(scenario, fmi_version)
+    ~/.cache/dubins-cosim), built there when missing (scenario_text: see content)."""
+    made = content(scenario, fmi_version, scenario_text)
     fmu = cache_root() / f"controllers-{cache_key(made)}" / f"{MODEL_IDENTIFIER}_fmi{fmi_version}.fmu"
     if not fmu.exists():
         if log is not None:
