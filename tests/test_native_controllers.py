@@ -353,8 +353,9 @@ def _compiler() -> str:
 
 
 def test_the_c_compiles_without_a_warning(tmp_path):
-    result = subprocess.run([_compiler(), *STRICT, "-O2", "-fPIC", "-shared", "-o", str(tmp_path / "lib.so"),
-                             *map(str, build.sources()), "-lm"], capture_output=True, text=True)
+    result = subprocess.run([_compiler(), *STRICT, "-O2", "-fPIC", "-shared", *(f"-I{folder}" for folder in build.FOLDERS),
+                             "-o", str(tmp_path / "lib.so"), *map(str, build.sources()), "-lm"], capture_output=True,
+                            text=True)
     assert result.returncode == 0 and result.stderr == "", result.stderr
 
 
@@ -363,7 +364,7 @@ def test_the_c_is_clean_under_sanitizers(tmp_path):
     starts in a danger zone), save/restore in the instance and in a fresh one, 300 damaged
     states, refused configs and calls, the instance memory malloc'ed to the exact size."""
     program = tmp_path / "drive_controllers"
-    result = subprocess.run([_compiler(), "-std=c99", "-ffp-contract=off", *SANITIZE, "-I", str(C_SOURCES),
+    result = subprocess.run([_compiler(), "-std=c99", "-ffp-contract=off", *SANITIZE, *(f"-I{folder}" for folder in build.FOLDERS),
                              "-o", str(program), str(DRIVERS / "drive_controllers.c"), *map(str, build.sources()), "-lm"],
                             capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
@@ -379,7 +380,7 @@ def test_python_float_semantics_in_c(tmp_path):
     them, against Python's, on random bit patterns, magnitudes, integers, and every power of
     two and of ten."""
     probe = tmp_path / "probe.so"
-    result = subprocess.run([_compiler(), *build.FLAGS, "-I", str(C_SOURCES), "-o", str(probe),
+    result = subprocess.run([_compiler(), *build.FLAGS, *(f"-I{folder}" for folder in build.FOLDERS), "-o", str(probe),
                              str(DRIVERS / "pyfloat_probe.c"), str(C_SOURCES / "pyfloat.c"), "-lm"],
                             capture_output=True, text=True)
     assert result.returncode == 0, result.stderr

@@ -322,34 +322,33 @@ def run_local(plan: Plan, indices, workers: int, chunk: int = 1):
             yield run_one(plan, index)
         return
     pending = chunks(indices, chunk)
-    retry: list[list[int]] = []  # chunks to run again, one run each, after a worker died
+    retry: list[int] = []  # after a worker died: the runs that were out, to run one by one, in order
     while True:
         pool = ProcessPoolExecutor(max_workers=workers, initializer=_worker_start)
         out: list = []  # (chunk, future), in run order
         try:
             while True:
-                while len(out) < 2 * workers:
-                    next_chunk = retry.pop(0) if retry else next(pending, None)
-                    if next_chunk is None:
-                        break
-                    out.append((next_chunk, pool.submit(run_chunk, plan, next_chunk)))
-                if not out:
-                    pool.shutdown()
-                    return
-                done_chunk, future = out.pop(0)
                 try:
-                    results = future.result()
-                except BrokenProcessPool:  # every run out is run again, one by one, in order
-                    retry = [[i] for c in [done_chunk, *(c for c, _ in out)] for i in c] + retry
+                    while len(out) < 2 * workers:
+                        next_chunk = [retry.pop(0)] if retry else next(pending, None)
+                        if next_chunk is None:
+                            break
+                        out.append((next_chunk, None))  # out before it is submitted: submit may find the pool broken
+                        out[-1] = (next_chunk, pool.submit(run_chunk, plan, next_chunk))
+                    if not out:
+                        pool.shutdown()
+                        return
+                    results = out[0][1].result()
+                except BrokenProcessPool:  # a worker died: every run that was out goes again, one by one
+                    retry = [index for c, _ in out for index in c] + retry
                     break
+                out.pop(0)
                 yield from results
         except BaseException:
             _stop(pool)
             raise
         _stop(pool)
-        if retry and len(retry[0]) == 1:
-            suspect = retry.pop(0)[0]
-            yield _alone(plan, suspect)
+        yield _alone(plan, retry.pop(0))  # the first of them alone: the suspect
 
 
 def _worker_start() -> None:
