@@ -203,24 +203,68 @@ def obstacle_from_dict(data: dict):
     return OBSTACLES[fields["kind"]](**fields)
 
 
-def escape_point(p: Point, zone: list[Point], clearance: float = 0.02) -> Point:
-    """The nearest point outside a convex CCW zone polygon from p inside it: p projected on the
-    nearest edge, pushed `clearance` beyond it along that edge's outward normal."""
-    best = None
-    n = len(zone)
+def away_from(obstacle, p: Point) -> Point:
+    """The unit direction straight away from the obstacle at p. Outside the obstacle, from its
+    nearest point to p: the direction in which the distance to it grows fastest (for a circle,
+    radial). A p inside a polygon (a measured position that noise put there; the car itself
+    never is): from the vertex mean through p, along which the distance to a convex obstacle
+    grows once out of it; noise on p hardly turns it, whereas the nearest side from inside may
+    be one along which the car lies."""
+    if isinstance(obstacle, Circle):
+        cx, cy = obstacle.center_m
+        dx, dy = p[0] - cx, p[1] - cy
+    elif obstacle.distance(p) <= 0.0:
+        vertices = obstacle.vertices_m
+        dx = p[0] - sum(v[0] for v in vertices) / len(vertices)
+        dy = p[1] - sum(v[1] for v in vertices) / len(vertices)
+    else:
+        dx, dy = math.inf, math.inf
+        vertices = obstacle.vertices_m
+        for i, a in enumerate(vertices):
+            b = vertices[(i + 1) % len(vertices)]
+            ex, ey = b[0] - a[0], b[1] - a[1]
+            length2 = ex * ex + ey * ey
+            u = 0.0 if length2 == 0.0 else max(0.0, min(1.0, ((p[0] - a[0]) * ex + (p[1] - a[1]) * ey) / length2))
+            fx, fy = p[0] - a[0] - u * ex, p[1] - a[1] - u * ey  # from the nearest point of this side to p
+            if math.hypot(fx, fy) < math.hypot(dx, dy):
+                dx, dy = fx, fy
+    length = math.hypot(dx, dy)
+    return (dx / length, dy / length) if length > 0.0 else (1.0, 0.0)
+
+
+def ray_span(p: Point, direction: Point, polygon: list[Point]) -> tuple[float, float]:
+    """The stretch [s_in, s_out] of the ray p + s d (s >= 0, d a unit vector) inside a convex CCW
+    polygon (Cyrus-Beck clipping); s_in > s_out when the ray misses it. Edge i, with outward
+    unit normal n_i through vertex a_i, bounds the half-plane n_i . (q - a_i) <= 0; the ray
+    meets its line at s_i = n_i . (a_i - p) / (n_i . d), entering it when n_i . d < 0 and
+    leaving it when n_i . d > 0: s_in is the largest entering s_i (0 at least), s_out the
+    smallest leaving one."""
+    s_in, s_out = 0.0, math.inf
+    n = len(polygon)
     for i in range(n):
-        a, b = zone[i], zone[(i + 1) % n]
+        a, b = polygon[i], polygon[(i + 1) % n]
         ex, ey = b[0] - a[0], b[1] - a[1]
         length = math.hypot(ex, ey)
         if length == 0.0:
             continue
-        s = max(0.0, min(length, ((p[0] - a[0]) * ex + (p[1] - a[1]) * ey) / length))
-        foot = (a[0] + s * ex / length, a[1] + s * ey / length)
-        d = math.hypot(p[0] - foot[0], p[1] - foot[1])
-        if best is None or d < best[0]:
-            best = (d, foot, (ey / length, -ex / length))  # outward normal of a CCW edge
-    _, foot, normal = best
-    return foot[0] + clearance * normal[0], foot[1] + clearance * normal[1]
+        nx, ny = ey / length, -ex / length
+        towards = nx * direction[0] + ny * direction[1]
+        gap = nx * (a[0] - p[0]) + ny * (a[1] - p[1])  # >= 0 when p is on the inner side of edge i
+        if towards == 0.0:
+            if gap < 0.0:
+                return math.inf, 0.0  # parallel to edge i and outside it: the ray misses
+        elif towards < 0.0:
+            s_in = max(s_in, gap / towards)
+        else:
+            s_out = min(s_out, gap / towards)
+    return s_in, s_out
+
+
+def ray_exit(p: Point, direction: Point, zone: list[Point], clearance: float = 0.02) -> Point:
+    """Where the ray p + s d (d a unit vector) from p inside a convex CCW polygon leaves it
+    (ray_span's s_out), `clearance` further along the ray."""
+    s = max(ray_span(p, direction, zone)[1], 0.0) + clearance
+    return p[0] + s * direction[0], p[1] + s * direction[1]
 
 
 def vertical_extent(zone: list[Point], x):

@@ -10,7 +10,9 @@ Modes (the `mode` output):
   junction that joins the car to a synchronised reference.
 
 A car that starts in a danger zone, or is pushed deep into one while tracking, first leaves it
-(see _taut_detour and _limited_detour), then goes round it as above.
+(see _taut_detour and _limited_detour), then goes round it as above. A car that is in a zone or
+off its reference (an off-path start without synchronisation, a junction) when a bypass is
+planned gets it from where it is, at once (see _plan).
 
 Synchronisation (docs/algorithms.md section 5): at start, when the car is farther than the threshold
 from its reference and synchronisation is enabled; and at the end of every bypass when the car
@@ -27,16 +29,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers.geometry import (
+    away_from,
     bypass_chains,
     collinear_free,
     convex_hull,
     cumulative_lengths,
-    escape_point,
     lipschitz_below,
     obstacle_from_dict,
     point_at,
     polygon_distance,
     polyline_length,
+    ray_exit,
+    ray_span,
     segment_crosses,
     vertical_extent,
 )
@@ -181,11 +185,23 @@ class Planner:
 
         Zones that the detour would cross join the bypassed cluster, and the detour goes round
         the convex hull of the cluster. When it is replanned during a bypass it starts at
-        `start_point`, the current active reference point. The detour is a taut string
-        (_taut_detour) for a tracker with no heading limit, else the heading-limited detour
-        (_limited_detour).
+        `start_point`, the current active reference point. Otherwise it starts from the car, now,
+        when the car is not on its way along the reference: in a zone, or farther than the
+        synchronisation threshold from the reference point at r_now (an off-path start without
+        synchronisation, or a junction in progress), since the way from the car to a point
+        ahead on the reference is not planned and may cross the zone. During a junction, "the
+        car" is the junction's current point, which started at the car and which the car
+        follows: the active reference then does not jump by the measurement noise. The detour
+        is a taut string (_taut_detour) for a tracker with no heading limit, else the
+        heading-limited detour (_limited_detour).
         """
         r_now = t + self.tau if r_from is None else r_from
+        x_now, y_now = self._position(r_now)
+        from_car = start_point is None and math.hypot(position[0] - x_now, position[1] - y_now) > self.sync_threshold
+        if from_car:
+            x_j, y_j, _, _, joining = self._active_reference(t)
+            if joining:
+                position = (x_j, y_j)
         candidates = []
         for obstacle_id, polygon in self.zones.items():
             if obstacle_id in self.handled:
@@ -207,9 +223,9 @@ class Planner:
             entry, exit_ = self._crossing(hull, r_now) or (r_now, r_now)
             detour = None
             if self.heading_limit is not None and start_point is None:
-                detour = self._limited_detour(r_now, position, cluster, hull)
+                detour = self._limited_detour(r_now, position, cluster, hull, from_car)
             if detour is None:
-                detour = self._taut_detour(r_now, entry, exit_, position, start_point, hull)
+                detour = self._taut_detour(r_now, entry, exit_, position, start_point, cluster, hull, from_car)
             path, side, r_a, r_b, starts_now = detour
             crossed = {i for i, polygon in self.zones.items() if i not in cluster and any(
                 segment_crosses(p, q, polygon) for p, q in zip(path, path[1:]))}
@@ -217,30 +233,33 @@ class Planner:
                 break
             cluster |= crossed
         cumulative = cumulative_lengths(path)
-        speed = self._reference_length(r_a, r_b) / (r_b - r_a)
+        # the mean speed of the reference stretch replaced (its speed at r_a if none: a car behind r_now)
+        speed = self._reference_length(r_a, r_b) / (r_b - r_a) if r_b > r_a else self._speed(r_a)
         self.handled |= cluster
         self.bypass = Bypass(path=path, cumulative=cumulative, rejoin_s=cumulative[-2], speed=speed,
                              r_start=r_a, r_low=r_now if start_point is not None else r_a, t_b=r_b, side=side,
                              obstacle=first, started_t=t if starts_now else None)
 
-    def _taut_detour(self, r_now: float, entry: float, exit_: float, position, start_point, hull):
+    def _taut_detour(self, r_now: float, entry: float, exit_: float, position, start_point, cluster, hull,
+                     from_car: bool):
         """The taut string (tangent - boundary - tangent) round the hull, from a point `lead`
         before it on the reference (or from the car, when that point is passed or in the zone,
-        or from `start_point`) to a point `lead` after it; the shorter side, or the planner's.
-        A car inside the zone first leaves it by the shortest way: straight to the nearest point
-        of the zone's boundary, away from the obstacle (the heading is the plant's input: the car
-        can turn there at once).
+        or when `from_car`; or from `start_point`) to a point `lead` after it; the shorter side,
+        or the planner's.
+        A car inside the zone first leaves it straight away from the obstacle
+        (geometry.away_from), to 2 cm beyond the zone's boundary (the heading is the plant's
+        input: the car can turn there at once).
 
         Returns (path, side, r_a, r_b, starts now)."""
         # at least one sample outside the zone on each side, even with no lead
         r_a = max(r_now, entry - max(self.lead / self._speed(entry), self.ts))
         r_b = exit_ + max(self.lead / self._speed(exit_), self.ts)
         a = start_point if start_point is not None else self._position(r_a)
-        if polygon_distance(a, hull) <= 0.0 or polygon_distance(position, hull) < 0.0:
-            a = position  # seen too late, or the car is in the zone: leave from the car's position
+        if from_car or polygon_distance(a, hull) <= 0.0 or polygon_distance(position, hull) < 0.0:
+            a = position  # off its way, seen too late, or in the zone: leave from the car's position
         escape = []
         if polygon_distance(a, hull) <= 0.0:
-            escape, a = [a], escape_point(a, hull)
+            escape, a = [a], ray_exit(a, away_from(self._nearest(a, cluster), a), hull)
         b = self._position(r_b)
         if segment_crosses(a, b, hull):
             left, right = bypass_chains(a, b, hull)
@@ -251,7 +270,7 @@ class Planner:
             path, side = [a, b], self.side if self.side != "shorter" else "right"
         return escape + path, side, r_a, r_b, bool(escape) or a is position or start_point is not None
 
-    def _limited_detour(self, r_now: float, position, cluster, full):
+    def _limited_detour(self, r_now: float, position, cluster, full, from_car: bool):
         """A detour whose heading stays within +-heading_limit, for a tracker that cannot turn
         further (MFPC, which also needs x to increase: its references here all have dx/dt > 0).
 
@@ -264,12 +283,17 @@ class Planner:
 
         which leaves the reference where it must, at slope s, and rejoins it after the zone
         (on the left, the same above the zone, mirrored). It starts from the reference point at
-        r_now, or from the car when the envelope must leave at once; the path must start there
-        (y(x_start) = y_start), which fails when the zone is too close for slope s. The tries,
-        in order, until one works: the planner's side with half the steepest slope, then with
-        the steepest (tan(heading_limit)); the other side likewise; then the same with a margin
-        of 0.8, 0.6, 0.5, ... 0.1 of the full one, the largest that works (a car that is in the
-        zone leaves it this way).
+        r_now, or from the car when the envelope must leave at once, or always from the car when
+        `from_car` (see _plan); the path must start there (y(x_start) = y_start), which fails
+        when the zone is too close for slope s.
+
+        A car in the zone first leaves it (_forward_escape): straight away from the obstacle, or
+        straight up or down if that is backwards; the envelope starts where it has left.
+
+        The tries, in order, until one works: the planner's side with half the steepest slope,
+        then with the steepest (tan(heading_limit)); the other side likewise; then the same with
+        a margin of 0.8, 0.6, 0.5, ... 0.1 of the full one, the largest that works (a zone side
+        steeper than s right after the point of start).
         None when no try works: the taut string is used.
 
         full: the convex hull of the cluster's zones at the full margin.
@@ -280,7 +304,10 @@ class Planner:
         if not np.all(np.diff(x) > 0.0):
             return None
         steepest = math.tan(self.heading_limit)
-        starts = (position,) if polygon_distance(position, full) < 0.0 else (None, position)  # in the zone: from the car
+        escape, car = [], position
+        if polygon_distance(position, full) < 0.0:  # in the zone: out of it first, from the car
+            escape, car = [position], self._forward_escape(position, cluster, full)
+        starts = (car,) if escape or from_car else (None, car)
         preferred = "left" if self.side == "left" else "right"
         sides = (preferred, "right" if preferred == "left" else "left")
         for fraction in (1.0, 0.8, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1):
@@ -289,36 +316,91 @@ class Planner:
             bottom, top = vertical_extent(hull, x)
             for side in sides:
                 for slope in (0.5 * steepest, steepest):
-                    for car in starts:
-                        detour = self._envelope(times, x, y, bottom, top, side, slope, car)
+                    for start in starts:
+                        detour = self._envelope(times, x, y, bottom, top, side, slope, start)
                         if detour is not None:
-                            return detour
+                            path, side, r_a, r_b, now = detour
+                            return escape + path, side, r_a, r_b, now
         return None
+
+    def _nearest(self, p, cluster):
+        """The cluster's obstacle nearest to p."""
+        return min((self.obstacles[i] for i in sorted(cluster)), key=lambda o: o.distance(p))
+
+    def _forward_escape(self, position, cluster, zone):
+        """Where a car in a zone goes first with a tracker that only moves forward (x
+        increasing), to 2 cm beyond the zone's boundary (geometry.ray_exit): straight away from
+        the obstacle (geometry.away_from: n) when that is forward (n_x >= 0); else, beside or
+        behind the obstacle, straight up or down, which never brings the car closer at first
+        and which the tracker follows on its heading clamp, drifting forward. Of the two, the
+        way whose drifting version, tilted forward to the heading limit h (direction
+        (cos h, +-sin h)), runs farther before it meets the obstacle (a side that leans back
+        over the car meets it soon), from 1 mm out of the obstacle along n if noise put the
+        measured position inside it; if both run as far (within 1 mm), or miss it, the shorter
+        way out of the zone."""
+        obstacle = self._nearest(position, cluster)
+        nx, ny = away_from(obstacle, position)
+        if nx >= 0.0:
+            return ray_exit(position, (nx, ny), zone)
+        body = obstacle.zone_polygon(0.0)  # the obstacle itself, as a convex polygon containing it
+        probe = position if obstacle.distance(position) > 0.0 else ray_exit(position, (nx, ny), body, 0.001)
+        h = self.heading_limit
+        run, out = {}, {}
+        for way in (1.0, -1.0):
+            s_in, s_out = ray_span(probe, (math.cos(h), way * math.sin(h)), body)
+            run[way] = s_in if s_in <= s_out else math.inf
+            out[way] = ray_span(position, (0.0, way), zone)[1]
+        tie = run[1.0] == run[-1.0] or abs(run[1.0] - run[-1.0]) <= 0.001  # both miss it (inf), or about as far
+        if tie:
+            way = 1.0 if out[1.0] < out[-1.0] else -1.0
+        else:
+            way = 1.0 if run[1.0] > run[-1.0] else -1.0
+        return ray_exit(position, (0.0, way), zone)
 
     def _envelope(self, times, x, y, bottom, top, side: str, slope: float, car):
         """The Lipschitz envelope below (right) or above (left) the zone, from the reference
-        point at times[0] or from the car; see _limited_detour."""
+        point at times[0] or from the car (any point off the reference: the car, or where it has
+        left a zone); see _limited_detour. From the reference point it ends where it is back on
+        the reference after the zone; from the car likewise, or, when the reference ahead does
+        not enter the zone, where it first meets the reference (a heading-limited way back).
+
+        From the car, with E the envelope of the ceiling c (c at the car: the car's own y) and
+        x_0 the car's x, the path is
+
+            P(x) = max( E(x), c(x_0) - s (x - x_0) ),
+
+        still of slope within +-s and equal to E wherever the car can start on E; the second
+        term is the steepest way from a car on the zone's side of the reference (between the
+        two) out to the reference's far side: it may cross the reference, but it must not enter
+        the zone (P <= the zone's bound, else None)."""
         sign = 1.0 if side == "right" else -1.0  # the left side is the right side with y -> -y
-        ceiling = np.minimum(sign * y, bottom if sign > 0 else -top)
+        zone = bottom if sign > 0 else -top  # the zone's bound (+inf where the vertical misses the zone)
+        ceiling = np.minimum(sign * y, zone)
         if car is not None:  # the car's position first, then the reference ahead of it
             ahead = np.flatnonzero(x > car[0] + 1e-9)
             if not ahead.size:
                 return None
             times = np.concatenate([[times[0]], times[ahead]])
             x, y = np.concatenate([[car[0]], x[ahead]]), np.concatenate([[car[1]], y[ahead]])
+            zone = np.concatenate([[np.inf], zone[ahead]])
             ceiling = np.concatenate([[sign * car[1]], ceiling[ahead]])
         envelope = lipschitz_below(x, ceiling, slope)
-        if envelope[0] < ceiling[0] - 1e-9:
-            return None  # cannot start here with the slope allowed
-        off = envelope < sign * y - 1e-6  # where the path leaves the reference
+        if car is None and envelope[0] < ceiling[0] - 1e-9:
+            return None  # cannot leave the reference here with the slope allowed
+        if car is not None:
+            envelope = np.maximum(envelope, ceiling[0] - slope * (x - x[0]))
+            if np.any(envelope > zone + 1e-9):
+                return None  # the way from the car enters the zone with the slope allowed
+        off = np.abs(envelope - sign * y) > 1e-6  # where the path is not on the reference
         inside = np.flatnonzero(ceiling < sign * y)  # where the reference is in the zone
-        if not inside.size or (car is None and off[0]):
+        if car is None and (not inside.size or off[0]):
             return None
-        ends = np.flatnonzero(~off[inside[0]:])
+        after = int(inside[0]) if inside.size else 1  # from the car, the car's own point is not a rejoin
+        ends = np.flatnonzero(~off[after:])
         if not ends.size:
             return None  # no rejoin within the horizon
         first = 0 if car is not None else max(int(np.flatnonzero(off[:inside[0] + 1])[0]) - 1, 0)
-        last = inside[0] + int(ends[0])
+        last = after + int(ends[0])
         path = collinear_free([(float(x[k]), float(sign * envelope[k])) for k in range(first, last + 1)])
         return path, side, float(times[first]), float(times[last]), car is not None
 
@@ -391,9 +473,11 @@ class Planner:
                     return
 
     def _finish(self, t: float, position) -> None:
-        """End of a bypass: back on the reference at B, resynchronised if the car is far from B."""
+        """End of a bypass: back on the reference at B, resynchronised if the car is far from B
+        (a junction that was in progress when the bypass started is over: the bypass replaced it)."""
         bypass = self.bypass
         self.bypass = None
+        self.junction = None
         self.tau = bypass.t_b - t
         b = bypass.path[-1]
         if math.hypot(position[0] - b[0], position[1] - b[1]) > self.sync_threshold:

@@ -1,6 +1,7 @@
-"""HEOL and MFPC beyond the paper's geometry: starts inside a danger zone, obstacles below a
-steep descending stretch, late sensing, off-path starts without synchronisation, and a broad
-random campaign (cosim/campaigns/robustness.py), each for both controllers.
+"""HEOL and MFPC beyond the paper's geometry: starts inside a danger zone (also close to the
+obstacle, on a grid round it), obstacles below a steep descending stretch, late sensing,
+off-path starts without synchronisation, and a broad random campaign
+(cosim/campaigns/robustness.py), each for both controllers.
 
 Bounds stated for MFPC (docs/algorithms.md, "What MFPC guarantees"): u1 >= u1_min = 0.2 m/s at
 every step (it never reverses); from an on-path start, during the first 2 s, u1 <= 5 m/s and the
@@ -74,6 +75,31 @@ def test_a_car_that_starts_in_a_danger_zone_leaves_it_and_never_hits_the_obstacl
     else:  # MFPC cannot head back: it leaves forward within its heading limit, on a smaller margin
         assert metrics.time_in_danger_zone_s < 3.0
         _mfpc_bounds(log)
+
+
+NEAR_ANGLES_DEG = tuple(range(0, 360, 45))  # ahead, behind, above, below and between, round the obstacle
+NEAR_CIRCLE_SEEDS = (0, 1, 2, 3, 4, 8, 9, 10, 11, 12)  # seed % 8 < 5: the circles; seed // 8 odd: synchronised
+NEAR_POLYGON_SEEDS = (5, 6, 7, 13, 14, 15)  # the triangle, the square and the hexagon
+
+
+def test_mfpc_started_close_to_an_obstacle_inside_its_zone_never_hits_it(fmus):
+    """MFPC started inside a danger zone near the obstacle (robustness.run_near; bench/near_start.py
+    runs the same grid over 200 seeds): every 45 degrees round five circles of radius 0.5 to
+    1.5 m on or near R1, 0.05 to 0.5 m from the boundary (margin 0.5 m), synchronisation off and
+    on, the paper's wind and noise; and round three convex polygons from 0.15 m (closer behind
+    a flat side facing backwards, a forward-only car cannot get round: docs/algorithms.md 6)."""
+    rows = robustness.run_near("mfpc", NEAR_CIRCLE_SEEDS, NEAR_ANGLES_DEG, (0.05, 0.15, 0.3, 0.5), fmus[2])
+    rows += robustness.run_near("mfpc", NEAR_POLYGON_SEEDS, NEAR_ANGLES_DEG, (0.15, 0.5), fmus[2])
+    assert len(rows) == 416 and {r["sync"] for r in rows} == {False, True}
+    assert not [r for r in rows if r["collision"]]
+    assert min(r["min_u1_m_per_s"] for r in rows) >= U1_MIN - 1e-12
+
+
+def test_heol_started_close_to_an_obstacle_inside_its_zone_never_hits_it(fmus):
+    """The same for HEOL, which leaves the zone straight away from the obstacle, at 0.05 m round
+    all eight obstacles and at 0.3 m."""
+    rows = robustness.run_near("heol", range(16), NEAR_ANGLES_DEG, (0.05, 0.3), fmus[2])
+    assert not [r for r in rows if r["collision"]]
 
 
 def test_a_start_inside_an_obstacle_is_refused_in_one_line(tmp_path):
