@@ -3,7 +3,7 @@ every seed at every direction round the obstacle and distance from its boundary,
 workers; seed i takes obstacle i % 8 of robustness.near_obstacles (5 circles, 3 convex
 polygons on or near R1) and synchronisation on for odd i // 8, with the paper's wind
 (p in [-0.5, 0.5], held 1 s) and noise (0.1 m). Prints, per controller, the collisions, the
-worst clearance, and the worst clearance per distance of start.
+worst clearance, the worst clearance per distance of start and the collisions per obstacle.
 
     python bench/near_start.py [--seeds N] [--controllers mfpc,heol] [--failures]
 """
@@ -38,6 +38,10 @@ def main() -> None:
         print(f"{controller:<10} {len(rows):>6} {sum(r['collision'] for r in rows):>10} "
               f"{min(r['clearance_m'] for r in rows):>15.3f} " + " ".join(f"{worst[d]:>7.3f}" for d in DISTANCES_M)
               + f" {elapsed:>8.1f}", flush=True)
+        names = robustness.near_obstacle_names()
+        print(" " * 11 + "collisions per obstacle: " + ", ".join(
+            f"{name} {sum(r['collision'] for r in rows if r['obstacle'] == i)}/{sum(r['obstacle'] == i for r in rows)}"
+            for i, name in enumerate(names)), flush=True)
         if args.failures:
             for row in rows:
                 if row["collision"]:

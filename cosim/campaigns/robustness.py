@@ -133,6 +133,12 @@ def near_obstacles(reference) -> list[dict]:
     return obstacles
 
 
+def near_obstacle_names() -> list[str]:
+    """Short names of near_obstacles, in order."""
+    return ["circle R1 (10, 0)", "circle R0.5 x=4", "circle R1.5 x=16", "circle R0.8 x=10 below", "circle R0.6 x=7",
+            "triangle x=5", "square x=13", "hexagon x=15"]
+
+
 def near_scenario(base: Scenario, seed: int, angle_deg: float, distance_m: float) -> tuple[Scenario, dict]:
     """A start `distance_m` from the boundary of obstacle seed % n of near_obstacles, at
     `angle_deg` round it; synchronisation on when (seed // n) is odd; disturbance seed `seed`,
