@@ -7,9 +7,10 @@ Run i of a campaign draws, from numpy's generator seeded with (campaign seed, i)
   (vertically) of R1 there;
 - a sensing range uniform in [1, 5] m;
 - a start near the obstacle, inside its danger zone (a quarter of the runs: at a distance
-  uniform in [0.05 m, margin] from the obstacle's boundary, in a direction from its centre
-  uniform in [0, 2 pi)); else on the path (half of the other runs) or up to 2 m off it in any
-  direction (never inside the obstacle; inside its danger zone is allowed);
+  uniform in [NEAR_MIN_M, margin] from the obstacle's boundary, 0.05 m for a circle and 0.15 m
+  for a polygon, in a direction from its centre uniform in [0, 2 pi)); else on the path (half
+  of the other runs) or up to 2 m off it in any direction (never inside the obstacle; inside
+  its danger zone is allowed);
 - synchronisation on or off (half the runs each);
 - the paper's disturbance (p uniform in [-0.5, 0.5], held 1 s) and noise (0.1 m), with fresh
   seeds.
@@ -39,7 +40,10 @@ from cosim.loop.scenario import Scenario, from_dict, to_dict
 CONTROLLERS = ("heol", "mfpc")
 SETTLE_S = 2.0
 NEAR_SHARE = 0.25  # of the runs start inside the danger zone, near the obstacle
-NEAR_MIN_M = 0.05  # the closest of those starts to the obstacle's boundary
+# the closest of those starts to the obstacle's boundary: closer than 0.15 m behind a polygon's
+# flat side facing backwards, a car that only moves forward (MFPC) cannot always get round it
+# (docs/algorithms.md section 6; bench/near_start.py)
+NEAR_MIN_M = {"circle": 0.05, "polygon": 0.15}
 
 
 def _polygon(rng, center, size) -> list[list[float]]:
@@ -88,7 +92,7 @@ def draw(base: Scenario, campaign_seed: int, index: int) -> tuple[Scenario, dict
         where = rng.random()
         if where < NEAR_SHARE:
             start_kind = "near"
-            distance = float(rng.uniform(NEAR_MIN_M, data["avoidance"]["margin_m"]))
+            distance = float(rng.uniform(NEAR_MIN_M[obstacle["kind"]], data["avoidance"]["margin_m"]))
             start = near_start(obstacle, float(rng.uniform(0.0, 2.0 * math.pi)), distance)
         elif where < NEAR_SHARE + 0.5 * (1.0 - NEAR_SHARE):
             start_kind = "on path"
