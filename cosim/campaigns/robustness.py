@@ -21,7 +21,7 @@ after the planner is back to `tracking` for good, or from 2 s if there was no by
 speed and the share of steps with the heading on MFPC's clamp.
 
 The near-start grid (run_near) holds the geometry of the near starts fixed instead: starts at
-given directions round and distances from one of NEAR_OBSTACLES, circles and convex polygons
+given directions round and distances from one of near_obstacles(), circles and convex polygons
 on or near R1, for given seeds.
 """
 
