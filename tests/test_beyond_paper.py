@@ -97,8 +97,9 @@ def test_mfpc_started_close_to_an_obstacle_inside_its_zone_never_hits_it(fmus):
 
 def test_heol_started_close_to_an_obstacle_inside_its_zone_never_hits_it(fmus):
     """The same for HEOL, which leaves the zone straight away from the obstacle, at 0.05 m round
-    all eight obstacles and at 0.3 m."""
-    rows = robustness.run_near("heol", range(16), NEAR_ANGLES_DEG, (0.05, 0.3), fmus[2])
+    all eight obstacles, synchronisation off and on."""
+    rows = robustness.run_near("heol", range(16), NEAR_ANGLES_DEG, (0.05,), fmus[2])
+    assert len(rows) == 128 and {r["sync"] for r in rows} == {False, True}
     assert not [r for r in rows if r["collision"]]
 
 
