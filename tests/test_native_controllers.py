@@ -156,6 +156,34 @@ def test_a_car_pushed_into_a_zone_gets_the_same_way_out_in_c(controller, library
     assert comparison.modes & {"bypass_left", "bypass_right"}
 
 
+NEAR_ANGLES_DEG = tuple(range(0, 360, 60))
+NEAR_DISTANCES_M = (0.05, 0.5)
+
+
+@pytest.mark.parametrize("controller", ["heol", "mfpc"])
+def test_near_starts_give_the_same_bits_in_c(controller, fmus, library):
+    """A slice of bench/near_start.py's grid (robustness.near_scenario): starts 0.05 and 0.5 m
+    from each of the 8 near obstacles (circles and polygons), every 60 degrees round it,
+    synchronisation off and on (seeds 0 to 15). They take the planner's ways out of a zone:
+    straight away from the obstacle (a polygon's nearest side, or its vertex mean from a
+    measured position inside it), MFPC's forward escape straight up or down (ties, a probe
+    from inside the obstacle), plans from the car and from a junction's point, envelopes from
+    the car that cross the reference or meet it with no zone ahead, a bypass behind r_now."""
+    base = robustness.base_scenario(controller)
+    total = back_to_back.Comparison()
+    failed = []
+    for seed in range(16):
+        for angle in NEAR_ANGLES_DEG:
+            for distance in NEAR_DISTANCES_M:
+                scenario, drawn = robustness.near_scenario(base, seed, angle, distance)
+                comparison = back_to_back.run(scenario, fmus[2], library)
+                if not comparison.equal:
+                    failed.append(_report(comparison, f"{controller} near start {drawn}"))
+                total.merge(comparison)
+    assert not failed, "\n".join(failed[:5])
+    assert total.modes == set(settings.MODES)
+
+
 def test_varied_geometries_give_the_same_bits_in_c(fmus, library):
     """back_to_back.varied_scenario: several obstacles, every reference kind and tracker, zero
     margins, other steps."""

@@ -337,39 +337,99 @@ void point_at(const Point *path, const double *cumulative, int n, double s, Poin
     point->y = a.y + u * (b.y - a.y);
 }
 
-/* The nearest point outside a convex CCW zone polygon from p inside it: p projected on the
- * nearest edge, pushed 0.02 m beyond it along that edge's outward normal. */
-int escape_point(Point p, const Point *zone, int n, Point *out) {
-    const double clearance = 0.02;
-    int i, found = 0;
-    double best = 0.0;
-    Point foot = {0.0, 0.0}, normal = {0.0, 0.0};
+/* The unit direction straight away from the obstacle at p. Outside it, from its nearest point
+ * to p (for a circle, radial); a p inside a polygon, from the vertex mean (summed in order)
+ * through p; (1, 0) when p is that point:
+ *
+ *     n = (p - q) / |p - q|,   q = the centre, the nearest point, or the vertex mean. */
+Point away_from(const ControllersObstacle *o, Point p) {
+    double dx, dy, length;
+    int32_t i, n = o->vertex_count;
+    Point out = {1.0, 0.0};
+    if (o->kind == CONTROLLERS_CIRCLE) {
+        dx = p.x - o->center_x;
+        dy = p.y - o->center_y;
+    } else if (obstacle_distance(o, p) <= 0.0) {
+        double mx = 0.0, my = 0.0;
+        for (i = 0; i < n; i++) {
+            mx = mx + o->vertex[i].x;
+            my = my + o->vertex[i].y;
+        }
+        dx = p.x - mx / (double)n;
+        dy = p.y - my / (double)n;
+    } else {
+        dx = INFINITY;
+        dy = INFINITY;
+        for (i = 0; i < n; i++) {
+            ControllersVertex a = o->vertex[i], b = o->vertex[(i + 1) % n];
+            double ex = b.x - a.x, ey = b.y - a.y;
+            double length2 = ex * ex + ey * ey;
+            double u =
+                length2 == 0.0
+                    ? 0.0
+                    : py_max(0.0, py_min(1.0, ((p.x - a.x) * ex + (p.y - a.y) * ey) / length2));
+            double fx = p.x - a.x - u * ex, fy = p.y - a.y - u * ey; /* nearest point -> p */
+            if (length_of(fx, fy) < length_of(dx, dy)) {
+                dx = fx;
+                dy = fy;
+            }
+        }
+    }
+    length = length_of(dx, dy);
+    if (length > 0.0) {
+        out.x = dx / length;
+        out.y = dy / length;
+    }
+    return out;
+}
+
+/* The stretch [s_in, s_out] of the ray p + s d (s >= 0, d a unit vector) inside a convex CCW
+ * polygon (Cyrus-Beck clipping); s_in > s_out when the ray misses it. Edge i, with outward
+ * unit normal n_i through vertex a_i, meets the ray at
+ *
+ *     s_i = n_i . (a_i - p) / (n_i . d),
+ *
+ * entering when n_i . d < 0 (s_in the largest, 0 at least), leaving when n_i . d > 0 (s_out
+ * the smallest); a ray parallel to an edge and outside it misses: (inf, 0). */
+void ray_span(Point p, Point direction, const Point *polygon, int n, double *s_in, double *s_out) {
+    int i;
+    *s_in = 0.0;
+    *s_out = INFINITY;
     for (i = 0; i < n; i++) {
-        Point a = zone[i], b = zone[(i + 1) % n];
+        Point a = polygon[i], b = polygon[(i + 1) % n];
         double ex = b.x - a.x, ey = b.y - a.y;
-        double length = length_of(ex, ey), s, d;
-        Point f;
+        double length = length_of(ex, ey), nx, ny, towards, gap;
         if (length == 0.0) {
             continue;
         }
-        s = py_max(0.0, py_min(length, ((p.x - a.x) * ex + (p.y - a.y) * ey) / length));
-        f.x = a.x + s * ex / length;
-        f.y = a.y + s * ey / length;
-        d = length_of(p.x - f.x, p.y - f.y);
-        if (!found || d < best) {
-            found = 1;
-            best = d;
-            foot = f;
-            normal.x = ey / length; /* the outward normal of a CCW edge */
-            normal.y = -ex / length;
+        nx = ey / length;
+        ny = -ex / length;
+        towards = nx * direction.x + ny * direction.y;
+        gap = nx * (a.x - p.x) + ny * (a.y - p.y); /* >= 0 when p is on the inner side */
+        if (towards == 0.0) {
+            if (gap < 0.0) {
+                *s_in = INFINITY;
+                *s_out = 0.0;
+                return;
+            }
+        } else if (towards < 0.0) {
+            *s_in = py_max(*s_in, gap / towards);
+        } else {
+            *s_out = py_min(*s_out, gap / towards);
         }
     }
-    if (!found) {
-        return 1;
-    }
-    out->x = foot.x + clearance * normal.x;
-    out->y = foot.y + clearance * normal.y;
-    return 0;
+}
+
+/* Where the ray p + s d from p inside a convex CCW polygon leaves it, `clearance` further:
+ * p + (max(s_out, 0) + clearance) d. */
+Point ray_exit(Point p, Point direction, const Point *zone, int n, double clearance) {
+    double s_in, s_out, s;
+    Point out;
+    ray_span(p, direction, zone, n, &s_in, &s_out);
+    s = py_max(s_out, 0.0) + clearance;
+    out.x = p.x + s * direction.x;
+    out.y = p.y + s * direction.y;
+    return out;
 }
 
 /* The bottom and top of a convex polygon along the vertical lines at x[0..m-1] (+inf and -inf

@@ -121,8 +121,14 @@ INTERNAL int bypass_chains(Point a, Point b, const Point *zone, int n, Point *jo
 INTERNAL int segment_crosses(Point a, Point b, const Point *polygon, int n);
 INTERNAL void point_at(const Point *path, const double *cumulative, int n, double s, Point *point,
                        Point *tangent);
-/* 0, or 1 when the zone has no edge of positive length. */
-INTERNAL int escape_point(Point p, const Point *zone, int n, Point *out);
+/* The unit direction straight away from the obstacle at p. */
+INTERNAL Point away_from(const ControllersObstacle *o, Point p);
+/* The stretch [s_in, s_out] of the ray p + s d inside a convex CCW polygon (s_in > s_out: it
+ * misses). */
+INTERNAL void ray_span(Point p, Point direction, const Point *polygon, int n, double *s_in,
+                       double *s_out);
+/* Where the ray p + s d leaves the polygon, `clearance` further along it (0.02 in Python). */
+INTERNAL Point ray_exit(Point p, Point direction, const Point *zone, int n, double clearance);
 INTERNAL void vertical_extent(const Point *zone, int n, const double *x, int m, double *bottom,
                               double *top);
 /* The envelope into `envelope`, with `backward` as work space (m values each). */

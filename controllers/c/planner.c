@@ -6,7 +6,9 @@
  * string round the danger zone of the obstacle(s) the reference crosses, or for MFPC a
  * heading-limited path, followed at constant speed); rejoin (the last tangent of the bypass,
  * and the junction that joins the car to a synchronised reference). A car that starts in a
- * danger zone, or is pushed deep into one while tracking, first leaves it.
+ * danger zone, or is pushed deep into one while tracking, first leaves it. A car that is in a
+ * zone or off its reference (an off-path start without synchronisation, a junction) when a
+ * bypass is planned gets it from where it is, at once.
  *
  * Where the Python iterates its dicts of zones and obstacles (insertion order: the order the
  * sensor saw them), this iterates `known`; its sets are flags by obstacle id. Where the Python
@@ -25,7 +27,7 @@ typedef struct {
     const ControllersConfig *config;
     HullWork hull_work;
     Point *gathered, *hull, *reduced, *joined, *left, *right, *detour, *raw, *rest;
-    double *hx, *hy, *bottom, *top, *ex, *ey, *ceiling, *envelope, *backward;
+    double *hx, *hy, *bottom, *top, *ex, *ey, *zone, *ceiling, *envelope, *backward;
     char *message;
 } Work;
 
@@ -47,7 +49,9 @@ void planner_sizes(const ControllersConfig *config, PlannerSizes *sizes) {
     }
     sizes->horizon_samples = horizon;
     sizes->cluster_capacity = cluster;
-    sizes->path_capacity = (horizon + 1 > cluster + 1 ? horizon + 1 : cluster + 1);
+    /* the heading-limited path: a point per sample and the car's, after the escape's start;
+     * the taut string: the escape's start and a chain round the hull of the zones and its ends */
+    sizes->path_capacity = (horizon + 2 > cluster + 1 ? horizon + 2 : cluster + 1);
     sizes->unused = 0;
     /* a point [x,y], at most 1 + 24 + 1 + 24 + 1 bytes, and its comma */
     sizes->json_capacity = 8 + 56 * (uint64_t)sizes->path_capacity;
@@ -67,7 +71,7 @@ size_t planner_work_bytes(const PlannerSizes *s) {
     size_t h = (size_t)s->horizon_samples + 1;
     return round_up(c * sizeof(OrderedPoint)) + 8 * round_up(c * sizeof(Point)) +
            round_up(path * sizeof(Point)) + round_up(h * sizeof(Point)) +
-           round_up((path + 1) * sizeof(Point)) + 9 * round_up(h * sizeof(double));
+           round_up((path + 1) * sizeof(Point)) + 10 * round_up(h * sizeof(double));
 }
 
 static void *take(unsigned char **cursor, size_t bytes) {
@@ -103,6 +107,7 @@ static void resolve_work(Work *w, Planner *p, const ControllersConfig *config, c
     w->top = take(&cursor, h * sizeof(double));
     w->ex = take(&cursor, h * sizeof(double));
     w->ey = take(&cursor, h * sizeof(double));
+    w->zone = take(&cursor, h * sizeof(double));
     w->ceiling = take(&cursor, h * sizeof(double));
     w->envelope = take(&cursor, h * sizeof(double));
     w->backward = take(&cursor, h * sizeof(double));
@@ -331,32 +336,48 @@ static int cluster_hull(Work *w, const uint8_t *cluster, Point *hull) {
 
 /* ---- the detours -------------------------------------------------------------------------- */
 
+/* The cluster's obstacle nearest to p: the first of the least distance, ids in order. */
+static const ControllersObstacle *nearest(const Work *w, Point q, const uint8_t *cluster) {
+    int32_t id, best = -1;
+    double best_distance = 0.0;
+    for (id = 0; id < CONTROLLERS_MAX_OBSTACLES; id++) {
+        double distance;
+        if (!cluster[id]) {
+            continue;
+        }
+        distance = obstacle_distance(&w->config->obstacle[id], q);
+        if (best < 0 || distance < best_distance) {
+            best = id;
+            best_distance = distance;
+        }
+    }
+    return &w->config->obstacle[best]; /* the cluster holds `first` at least */
+}
+
 /* The taut string (tangent - boundary - tangent) round the hull, from a point `lead` before it
- * on the reference (or from the car, when that point is passed or in the zone, or from
- * start_point) to a point `lead` after it; the shorter side, or the planner's. A car inside the
- * zone first leaves it by the shortest way: straight to the nearest point of the zone's
- * boundary, away from the obstacle. */
+ * on the reference (or from the car, when that point is passed or in the zone, or when
+ * from_car; or from start_point) to a point `lead` after it; the shorter side, or the
+ * planner's. A car inside the zone first leaves it straight away from the obstacle
+ * (away_from), to 2 cm beyond the zone's boundary (ray_exit). */
 static int taut_detour(Work *w, double r_now, double entry, double exit_, Point position,
-                       const Point *start_point, const Point *hull, int n_hull, Detour *d) {
+                       const Point *start_point, const uint8_t *cluster, const Point *hull,
+                       int n_hull, int from_car, Detour *d) {
     Planner *p = w->p;
     double r_a =
         py_max(r_now, entry - py_max(p->settings.lead / speed_at(p, entry), p->settings.ts));
     double r_b = exit_ + py_max(p->settings.lead / speed_at(p, exit_), p->settings.ts);
-    Point a = start_point != NULL ? *start_point : position_at(p, r_a), b, inside_point;
+    Point a = start_point != NULL ? *start_point : position_at(p, r_a), b;
     int a_is_position = 0, escape = 0, count = 0, i, side;
-    if (polygon_distance(a, hull, n_hull) <= 0.0 ||
+    if (from_car || polygon_distance(a, hull, n_hull) <= 0.0 ||
         polygon_distance(position, hull, n_hull) < 0.0) {
-        a = position; /* seen too late, or the car is in the zone: leave from the car's position */
+        a = position; /* off its way, seen too late, or in the zone: leave from the car */
         a_is_position = 1;
     }
     if (polygon_distance(a, hull, n_hull) <= 0.0) {
-        inside_point = a;
-        if (escape_point(inside_point, hull, n_hull, &a)) {
-            return fail(w->message, "planner: a danger zone has no edge to leave it by");
-        }
+        w->detour[count++] = a;
+        a = ray_exit(a, away_from(nearest(w, a, cluster), a), hull, n_hull, 0.02);
         escape = 1;
         a_is_position = 0;
-        w->detour[count++] = inside_point;
     }
     b = position_at(p, r_b);
     if (segment_crosses(a, b, hull, n_hull)) {
@@ -398,16 +419,24 @@ static double array_time(const Planner *p, double r_now, int from_car, int32_t f
 }
 
 /* The Lipschitz envelope below (right) or above (left) the zone, from the reference point at
- * r_now or from the car (see limited_detour): the arrays x, y, ceiling start with the car's
- * position when there is one, then the reference ahead of it. `found` says whether it works. */
-static int envelope(Work *w, double r_now, int side, double slope, const Point *car, Detour *d,
-                    int *found) {
+ * r_now or from the car (any point off the reference: see limited_detour): the arrays x, y,
+ * ceiling, zone start with the car's position when there is one, then the reference ahead of
+ * it. From the car, with E the envelope of the ceiling c and x_0 the car's x, the path is
+ *
+ *     P(x) = max( E(x), c(x_0) - s (x - x_0) ),
+ *
+ * which must not enter the zone (P <= the zone's bound). It ends where it is back on the
+ * reference after the zone, or, from the car when the reference ahead does not enter the
+ * zone, where it first meets it. The path goes into w->detour from index `prefix` on; `found`
+ * says whether it works. */
+static int envelope(Work *w, double r_now, int side, double slope, const Point *car, int prefix,
+                    Detour *d, int *found) {
     Planner *p = w->p;
     int32_t samples = p->settings.sizes.horizon_samples, first_ahead = 0, n, j, inside0 = -1,
             end0 = -1;
-    int32_t first, last, k;
+    int32_t first, last, after, k;
     double sign = side == SIDE_RIGHT ? 1.0 : -1.0; /* the left side is the right with y -> -y */
-    double *x = w->ex, *y = w->ey, *ceiling = w->ceiling, *env = w->envelope;
+    double *x = w->ex, *y = w->ey, *ceiling = w->ceiling, *env = w->envelope, *zone = w->zone;
     *found = 0;
     if (car != NULL) {
         while (first_ahead < samples && !(w->hx[first_ahead] > car->x + 1e-9)) {
@@ -418,31 +447,46 @@ static int envelope(Work *w, double r_now, int side, double slope, const Point *
         }
         x[0] = car->x;
         y[0] = car->y;
+        zone[0] = INFINITY;
         ceiling[0] = sign * car->y;
         n = 1;
     } else {
         n = 0;
     }
     for (j = first_ahead; j < samples; j++, n++) {
+        /* the zone's bound: +inf where the vertical misses the zone */
+        double bound = sign > 0 ? w->bottom[j] : -w->top[j];
         x[n] = w->hx[j];
         y[n] = w->hy[j];
-        ceiling[n] = np_minimum(sign * w->hy[j], sign > 0 ? w->bottom[j] : -w->top[j]);
+        zone[n] = bound;
+        ceiling[n] = np_minimum(sign * w->hy[j], bound);
     }
     lipschitz_below(x, ceiling, n, slope, env, w->backward);
-    if (env[0] < ceiling[0] - 1e-9) {
-        return 0; /* cannot start here with the slope allowed */
+    if (car == NULL && env[0] < ceiling[0] - 1e-9) {
+        return 0; /* cannot leave the reference here with the slope allowed */
     }
-#define OFF(i) (env[i] < sign * y[i] - 1e-6) /* where the path leaves the reference */
+    if (car != NULL) {
+        for (j = 0; j < n; j++) {
+            env[j] = np_maximum(env[j], ceiling[0] - slope * (x[j] - x[0]));
+        }
+        for (j = 0; j < n; j++) {
+            if (env[j] > zone[j] + 1e-9) {
+                return 0; /* the way from the car enters the zone with the slope allowed */
+            }
+        }
+    }
+#define OFF(i) (fabs(env[i] - sign * y[i]) > 1e-6) /* where the path is not on the reference */
     for (j = 0; j < n; j++) {
         if (ceiling[j] < sign * y[j]) { /* where the reference is in the zone */
             inside0 = j;
             break;
         }
     }
-    if (inside0 < 0 || (car == NULL && OFF(0))) {
+    if (car == NULL && (inside0 < 0 || OFF(0))) {
         return 0;
     }
-    for (j = inside0; j < n; j++) {
+    after = inside0 >= 0 ? inside0 : 1; /* from the car, the car's own point is not a rejoin */
+    for (j = after; j < n; j++) {
         if (!OFF(j)) {
             end0 = j;
             break;
@@ -473,12 +517,58 @@ static int envelope(Work *w, double r_now, int side, double slope, const Point *
         w->raw[k - first].x = x[k];
         w->raw[k - first].y = sign * env[k];
     }
-    d->n = collinear_free(w->raw, last - first + 1, w->detour);
+    d->n = prefix + collinear_free(w->raw, last - first + 1, w->detour + prefix);
     d->side = side;
     d->r_a = array_time(p, r_now, car != NULL, first_ahead, first);
     d->r_b = array_time(p, r_now, car != NULL, first_ahead, last);
     d->starts_now = car != NULL;
     *found = 1;
+    return 0;
+}
+
+/* Where a car in a zone goes first with a tracker that only moves forward, to 2 cm beyond the
+ * zone's boundary (ray_exit): straight away from the obstacle (n = away_from) when n_x >= 0;
+ * else straight up or down: the way whose drifting version, tilted forward to the heading
+ * limit h (direction (cos h, +-sin h)), runs farther before it meets the obstacle (from 1 mm
+ * out of it along n if the position is inside it); if both run as far (within 1 mm), or miss
+ * it, the shorter way out of the zone. */
+static int forward_escape(Work *w, Point position, const uint8_t *cluster, const Point *zone,
+                          int n_zone, Point *out) {
+    const ControllersObstacle *obstacle = nearest(w, position, cluster);
+    Point n = away_from(obstacle, position), body[ZONE_CAPACITY], probe, straight = {0.0, 0.0};
+    double h = w->p->settings.heading_limit, run[2], out_of_zone[2], s_in, s_out, way;
+    int n_body, k;
+    if (n.x >= 0.0) {
+        *out = ray_exit(position, n, zone, n_zone, 0.02);
+        return 0;
+    }
+    /* the obstacle itself, as a convex polygon containing it */
+    n_body = zone_polygon(obstacle, 0.0, body, ZONE_CAPACITY, &w->hull_work);
+    if (n_body < 0) {
+        return fail(w->message, "planner: an obstacle's polygon has too many points");
+    }
+    probe = obstacle_distance(obstacle, position) > 0.0
+                ? position
+                : ray_exit(position, n, body, n_body, 0.001);
+    for (k = 0; k < 2; k++) { /* way = 1, then -1 */
+        Point tilted, vertical;
+        way = k == 0 ? 1.0 : -1.0;
+        tilted.x = cos(h);
+        tilted.y = way * sin(h);
+        vertical.x = 0.0;
+        vertical.y = way;
+        ray_span(probe, tilted, body, n_body, &s_in, &s_out);
+        run[k] = s_in <= s_out ? s_in : (double)INFINITY;
+        ray_span(position, vertical, zone, n_zone, &s_in, &s_out);
+        out_of_zone[k] = s_out;
+    }
+    if (run[0] == run[1] || fabs(run[0] - run[1]) <= 0.001) { /* both miss it, or as far */
+        way = out_of_zone[0] < out_of_zone[1] ? 1.0 : -1.0;
+    } else {
+        way = run[0] > run[1] ? 1.0 : -1.0;
+    }
+    straight.y = way;
+    *out = ray_exit(position, straight, zone, n_zone, 0.02);
     return 0;
 }
 
@@ -490,18 +580,20 @@ static int envelope(Work *w, double r_now, int side, double slope, const Point *
  *     y(x) = min over x' of ( c(x') + s |x - x'| ),   c = min(y_ref, bottom of the zone),
  *
  * (on the left, the same above the zone, mirrored). It starts from the reference point at
- * r_now, or from the car when the envelope must leave at once. The tries, in order, until one
- * works: the planner's side with half the steepest slope, then the steepest; the other side
- * likewise; then the same with a margin of 0.8, 0.6, 0.5, ... 0.1 of the full one. `found`
- * 0 when no try works (the taut string is then used). full: the cluster's hull at the full
- * margin. */
+ * r_now, or from the car when the envelope must leave at once, or always from the car when
+ * from_car. A car in the zone first leaves it (forward_escape); the envelope starts where it
+ * has left, the car's position first on the path. The tries, in order, until one works: the
+ * planner's side with half the steepest slope, then the steepest; the other side likewise;
+ * then the same with a margin of 0.8, 0.6, 0.5, ... 0.1 of the full one. `found` 0 when no
+ * try works (the taut string is then used). full: the cluster's hull at the full margin. */
 static int limited_detour(Work *w, double r_now, Point position, const uint8_t *cluster,
-                          const Point *full, int n_full, Detour *d, int *found) {
+                          const Point *full, int n_full, int from_car, Detour *d, int *found) {
     static const double fractions[] = {1.0, 0.8, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1};
     Planner *p = w->p;
     int32_t samples = p->settings.sizes.horizon_samples, i;
     double steepest, slopes[2];
-    int in_zone, preferred, sides[2], f, s, l, c;
+    int escape = 0, preferred, sides[2], f, s, l, c;
+    Point car = position;
     *found = 0;
     for (i = 0; i < samples; i++) {
         Point q = reference_position(&p->settings.reference, r_now + p->settings.ts * (double)i);
@@ -516,7 +608,13 @@ static int limited_detour(Work *w, double r_now, Point position, const uint8_t *
     steepest = tan(p->settings.heading_limit);
     slopes[0] = 0.5 * steepest;
     slopes[1] = steepest;
-    in_zone = polygon_distance(position, full, n_full) < 0.0; /* in the zone: from the car */
+    if (polygon_distance(position, full, n_full) < 0.0) { /* in the zone: out of it first */
+        if (forward_escape(w, position, cluster, full, n_full, &car)) {
+            return 1;
+        }
+        escape = 1;
+        w->detour[0] = position;
+    }
     preferred = p->settings.side == SIDE_LEFT ? SIDE_LEFT : SIDE_RIGHT;
     sides[0] = preferred;
     sides[1] = preferred == SIDE_LEFT ? SIDE_RIGHT : SIDE_LEFT;
@@ -545,8 +643,10 @@ static int limited_detour(Work *w, double r_now, Point position, const uint8_t *
         vertical_extent(hull, n_hull, w->hx, samples, w->bottom, w->top);
         for (s = 0; s < 2; s++) {
             for (l = 0; l < 2; l++) {
-                for (c = in_zone ? 1 : 0; c < 2; c++) {
-                    if (envelope(w, r_now, sides[s], slopes[l], c == 0 ? NULL : &position, d,
+                /* the starts: the reference point, then the car; only the car if it has left a
+                 * zone or from_car */
+                for (c = escape || from_car ? 1 : 0; c < 2; c++) {
+                    if (envelope(w, r_now, sides[s], slopes[l], c == 0 ? NULL : &car, escape, d,
                                  found)) {
                         return 1;
                     }
@@ -586,17 +686,28 @@ static int write_path_json(Planner *p, char *message) {
 /* Plan a bypass of the first detected zone that the reference crosses ahead of r_from (default:
  * the current reference time), or that holds the car. Zones that the detour would cross join
  * the bypassed cluster, and the detour goes round the convex hull of the cluster. When it is
- * replanned during a bypass it starts at start_point, the current active reference point. */
+ * replanned during a bypass it starts at start_point, the current active reference point.
+ * Otherwise it starts from the car (from_car) when the car is farther than the
+ * synchronisation threshold from the reference point at r_now: |position - p_ref(r_now)| >
+ * threshold; during a junction, "the car" is the junction's current point. */
 static int plan(Work *w, double t, Point position, int has_r_from, double r_from,
                 const Point *start_point) {
     Planner *p = w->p;
-    double r_now = has_r_from ? r_from : t + p->tau, best_time = 0.0, length = 0.0;
+    double r_now = has_r_from ? r_from : t + p->tau, best_time = 0.0, length = 0.0, speed;
     int32_t k, best_id = -1, first, pass;
     uint8_t cluster[CONTROLLERS_MAX_OBSTACLES];
     Detour d = {0, SIDE_RIGHT, 0.0, 0.0, 0};
     double *cumulative;
-    Point *path;
-    int n_hull, i;
+    Point *path, now = position_at(p, r_now);
+    int n_hull, i, from_car;
+    from_car = start_point == NULL && distance_between(position, now) > p->settings.sync_threshold;
+    if (from_car) {
+        double x_j, y_j, vx_j, vy_j;
+        if (active_reference(p, t, &x_j, &y_j, &vx_j, &vy_j)) {
+            position.x = x_j;
+            position.y = y_j;
+        }
+    }
     for (k = 0; k < p->n_known; k++) {
         int32_t id = p->known[k];
         const Zone *zone = &p->zones[id];
@@ -636,12 +747,13 @@ static int plan(Work *w, double t, Point position, int has_r_from, double r_from
             exit_ = r_now;
         }
         if (p->settings.has_heading_limit && start_point == NULL) {
-            if (limited_detour(w, r_now, position, cluster, w->hull, n_hull, &d, &found)) {
+            if (limited_detour(w, r_now, position, cluster, w->hull, n_hull, from_car, &d,
+                               &found)) {
                 return 1;
             }
         }
-        if (!found &&
-            taut_detour(w, r_now, entry, exit_, position, start_point, w->hull, n_hull, &d)) {
+        if (!found && taut_detour(w, r_now, entry, exit_, position, start_point, cluster, w->hull,
+                                  n_hull, from_car, &d)) {
             return 1;
         }
         for (k = 0; k < p->n_known; k++) {
@@ -668,18 +780,20 @@ static int plan(Work *w, double t, Point position, int has_r_from, double r_from
     if (d.n < 2) {
         return fail(w->message, "planner: a bypass of %d point", d.n);
     }
-    if (d.r_b - d.r_a == 0.0) {
-        return fail(w->message, "planner: a bypass of zero duration at reference time %.17g",
-                    d.r_a);
-    }
     path = bypass_path(p);
     cumulative = bypass_cumulative(p);
     for (i = 0; i < d.n; i++) {
         path[i] = w->detour[i];
     }
     cumulative_lengths(path, d.n, cumulative);
-    if (reference_length(p, d.r_a, d.r_b, &length, w->message)) {
-        return 1;
+    /* the mean speed of the reference stretch replaced (its speed at r_a if none) */
+    if (d.r_b > d.r_a) {
+        if (reference_length(p, d.r_a, d.r_b, &length, w->message)) {
+            return 1;
+        }
+        speed = length / (d.r_b - d.r_a);
+    } else {
+        speed = speed_at(p, d.r_a);
     }
     for (k = 0; k < CONTROLLERS_MAX_OBSTACLES; k++) {
         if (cluster[k]) {
@@ -689,7 +803,7 @@ static int plan(Work *w, double t, Point position, int has_r_from, double r_from
     p->has_bypass = 1;
     p->bypass.n_points = d.n;
     p->bypass.rejoin_s = cumulative[d.n - 2];
-    p->bypass.speed = length / (d.r_b - d.r_a);
+    p->bypass.speed = speed;
     p->bypass.r_start = d.r_a;
     p->bypass.r_low = start_point != NULL ? r_now : d.r_a;
     p->bypass.t_b = d.r_b;
@@ -755,12 +869,14 @@ static int replan(Work *w, double t, Point position) {
     return 0;
 }
 
-/* End of a bypass: back on the reference at B, resynchronised if the car is far from B. */
+/* End of a bypass: back on the reference at B, resynchronised if the car is far from B (a
+ * junction in progress when the bypass started is over: the bypass replaced it). */
 static int finish(Work *w, double t, Point position) {
     Planner *p = w->p;
     Point b = bypass_path(p)[p->bypass.n_points - 1];
     double t_b = p->bypass.t_b, r_low = p->bypass.r_low;
     p->has_bypass = 0;
+    p->has_junction = 0;
     p->tau = t_b - t;
     if (distance_between(position, b) > p->settings.sync_threshold &&
         synchronise_reference(p, t, position, r_low, t_b + p->settings.sync_window, w->message)) {
