@@ -1,9 +1,12 @@
 """Back to back at the level of runs: the robustness campaign's draws (cosim/campaigns/robustness.py,
 those of bench/robustness.py) run with the Python controllers and with the native controller FMU
 (one FMU per controller, the base scenario's build, set to each draw's settings as a campaign
-would), on 2 local workers; prints per controller the runs, the collisions, the runs whose
-collision verdicts differ, the largest clearance difference (to hold within 1e-6 m) and the
-largest difference of the true position over the run.
+would), and in the native engine (cosim/native/engine.py: plant and controllers compiled into
+one closed loop), on 2 local workers; prints per controller the runs, the collisions, the runs
+whose collision verdicts differ, the largest clearance difference (to hold within 1e-6 m), the
+largest difference of the true position over the run, and for the native engine against the
+master with the Python controllers the runs whose verdicts differ and the largest relative
+difference of any metric of docs/metrics.md (to hold within 1e-9).
 
     python bench/b2b.py [--runs N] [--seed S] [--fmi 2|3] [--workers K]
 """
@@ -15,13 +18,23 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 
 CLEARANCE_TOLERANCE_M = 1e-6
+METRIC_TOLERANCE = 1e-9
+
+
+def relative_difference(a: float, b: float) -> float:
+    """|a - b| / max(|a|, |b|), 0 for equal values (NaN and infinities included)."""
+    if a == b or (a != a and b != b):
+        return 0.0
+    return abs(a - b) / max(abs(a), abs(b))
 
 
 def compare(task) -> tuple:
     """(controller, campaign seed, index, plant FMU, controller FMU) -> (index, Python's collision,
-    the FMU's, |clearance difference| [m], max |position difference| [m])."""
+    the FMU's, |clearance difference| [m], max |position difference| [m], the native engine's
+    collision, the largest relative difference of its metrics from the Python's)."""
     import numpy as np
 
+    from cosim.analysis.metrics import compute
     from cosim.campaigns import campaign, robustness
 
     controller, seed, index, plant_fmu, controller_fmu = task
@@ -30,7 +43,10 @@ def compare(task) -> tuple:
     native, _ = campaign.record(scenario, plant_fmu, controller_fmu)
     a, b = robustness.summarise(python, scenario), robustness.summarise(native, scenario)
     position = max(float(np.max(np.abs(python["/plant"][axis] - native["/plant"][axis]))) for axis in ("x", "y"))
-    return index, a["collision"], b["collision"], abs(a["clearance_m"] - b["clearance_m"]), position
+    master, engine = compute(python, scenario).as_dict(), compute(campaign.record_native(scenario)[0], scenario).as_dict()
+    metrics = max(relative_difference(float(master[name]), float(engine[name])) for name in master)
+    return (index, a["collision"], b["collision"], abs(a["clearance_m"] - b["clearance_m"]), position,
+            engine["collision"], metrics)
 
 
 def main() -> None:
@@ -48,7 +64,7 @@ def main() -> None:
     args = parser.parse_args()
     plant = str(cached_fmu(args.fmi))
     print(f"{'controller':<10} {'runs':>5} {'collisions':>10} {'verdicts differ':>15} {'max |d clearance| [m]':>21} "
-          f"{'max |d position| [m]':>20} {'time [s]':>8}")
+          f"{'max |d position| [m]':>20} {'engine: verdicts differ':>23} {'max rel d metric':>16} {'time [s]':>8}")
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         for controller in robustness.CONTROLLERS:
             base = robustness.base_scenario(controller)
@@ -57,15 +73,21 @@ def main() -> None:
             started = time.perf_counter()
             tasks = [(controller, args.seed, i, plant, fmu) for i in range(args.runs)]
             rows = list(pool.map(compare, tasks, chunksize=10))
-            differ = [index for index, python, native, _, _ in rows if python != native]
+            differ = [row[0] for row in rows if row[1] != row[2]]
+            engine_differ = [row[0] for row in rows if row[1] != row[5]]
             clearance = max(row[3] for row in rows)
             position = max(row[4] for row in rows)
+            metrics = max(row[6] for row in rows)
             collisions = sum(row[1] for row in rows)
             print(f"{controller:<10} {len(rows):>5} {collisions:>10} {len(differ):>15} {clearance:>21.3g} "
-                  f"{position:>20.3g} {time.perf_counter() - started:>8.1f}", flush=True)
+                  f"{position:>20.3g} {len(engine_differ):>23} {metrics:>16.3g} {time.perf_counter() - started:>8.1f}",
+                  flush=True)
             if differ or clearance > CLEARANCE_TOLERANCE_M:
                 print(f"    NOT back to back: verdicts differ in runs {differ[:20]}, clearance difference "
                       f"{clearance:.3g} m (tolerance {CLEARANCE_TOLERANCE_M:g} m)")
+            if engine_differ or metrics > METRIC_TOLERANCE:
+                print(f"    the native engine is NOT back to back: verdicts differ in runs {engine_differ[:20]}, "
+                      f"relative metric difference {metrics:.3g} (tolerance {METRIC_TOLERANCE:g})")
 
 
 if __name__ == "__main__":

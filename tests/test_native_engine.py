@@ -192,3 +192,7 @@ def test_a_terminated_campaign_keeps_the_rows_it_finished(tmp_path, fmus):
         runs = [int(r["run"]) for r in csv.DictReader(stream)]
     assert runs == list(range(len(runs))) and len(runs) > 10  # what was done is kept, in order
     assert not np.isnan(float(next(csv.DictReader(open(out / "runs.csv")))["rms_error_m"]))
+    summary = json.loads((out / "summary.json").read_text())  # and summed up, with its bound
+    assert summary["runs"] == summary["completed"] == len(runs)
+    assert summary["ended"] == f"terminated after {len(runs)} runs" and summary["kept_logs"] == []
+    assert summary["collision_upper_bound_95"] == pytest.approx(1.0 - 0.05 ** (1.0 / len(runs)), rel=1e-12)

@@ -32,7 +32,8 @@ EXIT_CODES = {
     "b2b": "0 every output within tolerance at every step; 1 an output outside tolerance (the report says where "
            "first), or a run or a build failed; 2 bad input, nothing run",
     "campaign": "0 every run completed; 1 some runs failed (rows with their error, logs kept); 2 bad input, "
-                "nothing run; 130/143 interrupted/terminated: nothing is written",
+                "nothing run; 130/143 interrupted/terminated: the runs done so far are in the table and the summary, no "
+                "log kept",
 }
 
 

@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from cosim.cli import EXIT_CODES, add_command
+from cosim.cli import EXIT_CODES, Terminated, add_command
 from cosim.cli.checks import check_plant_fmu, load_scenario, out_folder
 from cosim.cli.runs import FMU_HELP, RUNS, progress
 from cosim.errors import FmuError, ScenarioError, UsageError
@@ -134,6 +134,7 @@ def command_campaign(args) -> int:
     stop_at, ended = args.runs, f"--runs {args.runs} reached"
     needed: dict[int, int] = {}  # completed runs needed for the bound, by collisions so far
     started = time.perf_counter()
+    interrupted, results = None, None
     try:
         if args.dask:
             results = campaign.run_dask(plan, range(args.runs), args.dask, args.workers, chunk)
@@ -157,6 +158,11 @@ def command_campaign(args) -> int:
                         ended = f"the bound fell below {args.until_bound:g} after {tally.runs} runs"
                     results.close()
                     break
+    except (KeyboardInterrupt, Terminated) as stop:  # the runs done so far keep their rows and summary
+        interrupted, ended = stop, f"{'interrupted' if isinstance(stop, KeyboardInterrupt) else 'terminated'} " \
+                                   f"after {tally.runs} runs"
+        if results is not None:
+            results.close()  # the workers stop
     finally:
         table.close()
         campaign.release()  # the runs made in this process: their FMU instances and extracted files
@@ -164,7 +170,7 @@ def command_campaign(args) -> int:
     if args.until_bound is not None and tally.runs == args.runs and tally.bound() >= args.until_bound:
         ended = f"--runs {args.runs} reached before the bound fell below {args.until_bound:g}"
     logs = []
-    for index in tally.kept():  # again, in the master with full logging; a failed run keeps its error
+    for index in [] if interrupted else tally.kept():  # again, in the master with full logging
         try:
             scenario, _ = campaign.run_scenario(base, args.seed, index, varies)
         except ScenarioError:
@@ -180,18 +186,24 @@ def command_campaign(args) -> int:
             "runs_per_s": round(tally.runs / elapsed, 2), "engine": engine,
             "where": f"dask {args.dask}" if args.dask else "local processes", "workers": workers, "kept_logs": logs}
     campaign.write_summary(data, out / "summary.json")
-    print(f"{base.name}: {tally.runs} runs in {elapsed:.1f} s ({tally.runs / elapsed:.1f} runs/s, {engine} engine, "
-          f"{data['where']}, {workers} worker(s)); {ended}")
+    where = f"Dask ({args.dask})" if args.dask else "local"
+    print(f"{base.name}: {tally.runs} runs in {elapsed:.1f} s ({tally.runs / elapsed:.0f} runs/s), {engine} engine, "
+          f"{workers} {where} worker{'s' if workers != 1 else ''}")
     print(f"  {_verdict(tally)}")
     print(f"  success rate {data['success_rate']:.1%} ({data['collisions']} collisions, {data['failed']} failed runs); "
           f"worst clearance {_metres(data['worst_clearance_m'])}, p5 {_metres(data['p5_clearance_m'])}")
     if data["median_rms_error_m"] is not None:
         print(f"  RMS error median {data['median_rms_error_m']:.3f} m, p95 {data['p95_rms_error_m']:.3f} m")
-    print(f"  table {out / 'runs.csv'}, summary {out / 'summary.json'}, {len(logs)} logs kept in {out / 'logs'}")
+    print(f"  ended: {ended}")
+    print(f"  table    {out / 'runs.csv'}")
+    print(f"  summary  {out / 'summary.json'}")
+    print(f"  logs     {out / 'logs'} ({len(logs)} kept)")
     if tally.failed:
         for r in campaign.read_table(out / "runs.csv"):
             if r["error"]:
                 print(f"cosim: run {r['run']} failed: {r['error']}", file=sys.stderr)
+    if interrupted is not None:
+        raise interrupted
     return 1 if tally.failed else 0
 
 
