@@ -14,6 +14,11 @@ from cosim.campaigns import robustness
 from fmu_plant.build import cached_fmu
 
 
+def _share(value: float) -> str:
+    """A share of the steps, 9 wide; '-' where there is none (HEOL has no heading clamp)."""
+    return f"{value:>9.1%}" if value == value else f"{'-':>9}"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=1000, help="runs per controller (default 1000)")
@@ -30,7 +35,7 @@ def main() -> None:
         s = robustness.table(rows)
         print(f"{controller:<10} {s['runs']:>5} {s['success_rate']:>8.1%} {s['worst_clearance_m']:>15.3f} "
               f"{s['worst_error_after_bypass_m']:>19.3f} {s['peak_u1_m_per_s']:>13.2f} {s['min_u1_m_per_s']:>12.2f} "
-              f"{s['max_time_on_clamp']:>9.1%} {s['median_time_on_clamp']:>9.1%} {elapsed:>8.1f}", flush=True)
+              f"{_share(s['max_time_on_clamp'])} {_share(s['median_time_on_clamp'])} {elapsed:>8.1f}", flush=True)
         if args.failures:
             for row in rows:
                 if row["collision"]:

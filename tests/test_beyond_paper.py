@@ -18,7 +18,7 @@ import pytest
 
 from cosim.campaigns import campaign, robustness
 from cosim.analysis.metrics import compute, tracking_error
-from cosim.loop.scenario import from_dict, to_dict
+from cosim.loop.scenario import bundled_scenarios, from_dict, load, to_dict
 from test_cli import cosim
 
 CONTROLLERS = ("heol", "mfpc")
@@ -138,6 +138,38 @@ def test_a_one_metre_sensing_range(fmus, controller, obstacle):
         assert not metrics.collision, seed
         if controller == "mfpc":
             _mfpc_bounds(log)
+
+
+# Two draws of the 100 000-run campaign of docs/campaigns.md (mfpc_perturbed, the obstacle's
+# centre y, its radius and the sensing range drawn) where R1 enters the danger zone by 1.6e-7 m
+# and 7.8e-7 m only, less than the planner's tolerance on "the path is off the reference": the
+# heading-limited envelope found no point where it left the reference (an IndexError, the run
+# failed). (disturbance seed, noise seed, centre y [m], radius [m], sensing range [m]):
+GRAZES = {
+    "run 47795": (529611360, 1009976124, -0.6226227977405661, 1.3429950131372732, 2.815808374378614),
+    "run 60846": (643950912, 1199864475, -0.7157894149152351, 0.8486283157307257, 2.573461187130782),
+}
+
+
+def grazing_scenario(case: str):
+    """mfpc_perturbed with a GRAZES draw."""
+    disturbance_seed, noise_seed, y, radius, sensing = GRAZES[case]
+    data = campaign.plain(to_dict(load(bundled_scenarios()["mfpc_perturbed"])[0]))
+    data["obstacles"] = [_circle(10.0, y, radius)]
+    data["avoidance"]["sensing_range_m"] = sensing
+    data["disturbance"]["seed"], data["noise"]["seed"] = disturbance_seed, noise_seed
+    return from_dict(data)
+
+
+@pytest.mark.parametrize("case", GRAZES)
+@pytest.mark.parametrize("engine", ["master", "native"])
+def test_a_reference_that_grazes_a_zone_is_passed(fmus, case, engine):
+    scenario = grazing_scenario(case)
+    log, _ = campaign.record(scenario, fmus[2]) if engine == "master" else campaign.record_native(scenario)
+    metrics = compute(log, scenario)
+    assert log["/plant"]["t"][-1] >= 20.0 - 1e-9  # to the end
+    assert not metrics.collision and metrics.min_clearance_m > 0.1
+    _mfpc_bounds(log)
 
 
 # -- starts off the path, no synchronisation -----------------------------------------------------

@@ -25,6 +25,16 @@ def test_cosim_alone_lists_the_commands():
     assert listed == COMMANDS
 
 
+def test_the_parser_imports_no_simulation_library():
+    """Building the command line (every command pays for it) loads neither fmpy, foxglove-sdk,
+    matplotlib nor the MCAP reader: a command imports those when it runs."""
+    code = ("import sys; from cosim.cli import _parse\n"
+            "try:\n    _parse(['--help'])\nexcept SystemExit:\n    pass\n"
+            "print(sorted({m.split('.')[0] for m in sys.modules} & {'fmpy', 'foxglove', 'matplotlib', 'mcap'}))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0 and done.stdout.splitlines()[-1] == "[]", done.stdout + done.stderr
+
+
 @pytest.mark.parametrize("command", COMMANDS)
 def test_every_help_has_a_description_an_example_and_the_exit_codes(command):
     result = cosim(command, "--help")
@@ -195,14 +205,19 @@ def test_a_killed_run_is_named_by_the_next_run_and_its_recovered_log_says_incomp
     assert compared.returncode == 1 and compared.stdout.startswith(f"INCOMPLETE: {tmp_path / 'recovered.mcap'}: ")
 
 
-def test_a_campaign_leaves_nothing_in_the_temporary_folder(tmp_path, fmus):
+@pytest.mark.parametrize("options", [[], ["--engine", "master"], ["--engine", "master", "--until-bound", "0.5"]],
+                         ids=["native", "master", "master-until-bound"])
+def test_a_campaign_leaves_nothing_in_the_temporary_folder(tmp_path, fmus, options):
+    """Whether the workers end with the runs or are stopped early (a bound reached after 5 of
+    the 12 runs): neither extracted FMUs nor private folders are left."""
     temp = tmp_path / "tmp"
     temp.mkdir()
     env = {**os.environ, "TMPDIR": str(temp)}
-    result = subprocess.run([sys.executable, "-m", "cosim.cli", "campaign", "heol_track", "--runs", "4", "--workers",
-                             "2", "--quiet", "--keep-worst", "1", "--out", str(tmp_path / "c")],
+    result = subprocess.run([sys.executable, "-m", "cosim.cli", "campaign", "heol_track", "--runs", "12", "--workers",
+                             "2", "--quiet", "--keep-worst", "1", "--out", str(tmp_path / "c"), *options],
                             capture_output=True, text=True, env=env)
     assert result.returncode == 0, result.stderr
+    assert ("after 5 runs" in result.stdout) == ("--until-bound" in options), result.stdout
     assert list(temp.iterdir()) == []
 
 

@@ -165,7 +165,7 @@ def test_the_fmu_runs_its_own_copy_of_the_blocks_without_the_project_installed(e
 def test_a_c_host_with_libpython_preloaded_runs_the_fmu(exported, tmp_path):
     """An FMI host with no Python of its own (a C program, as most tools are): the binary finds
     the Python interpreter in the process, so the host runs with libpython preloaded and the
-    interpreter's packages (numpy) on PYTHONPATH, as the README says."""
+    interpreter's packages (numpy) on PYTHONPATH, as docs/toolchains.md says."""
     libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("INSTSONAME")
     assert libpython.is_file(), f"this Python has no shared libpython ({libpython}): a C host cannot embed it"
     fmu = exported("heol_nominal", python=True) / "heol_nominal_controller_fmi2.fmu"

@@ -62,7 +62,7 @@ def test_the_binary_declares_libm(fmu_path, tmp_path):
 
 
 def test_a_rebuild_by_fmpy_compile_with_the_documented_flags_loads_in_the_c_host(host, fmu_path, tmp_path):
-    """fmpy's CMake project links no libm; the README's LDFLAGS make `fmpy compile` declare it."""
+    """fmpy's CMake project links no libm; the LDFLAGS of docs/plant-fmu.md make `fmpy compile` declare it."""
     stripped = tmp_path / fmu_path.name
     with zipfile.ZipFile(fmu_path) as source, zipfile.ZipFile(stripped, "w") as target:
         for info in source.infolist():

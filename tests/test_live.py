@@ -124,7 +124,7 @@ def test_the_pacer_keeps_real_time_in_bursts(monkeypatch):
 
 def test_the_server_speaks_the_sdk_subprotocol_only(tmp_path):
     """foxglove-sdk's server offers `foxglove.sdk.v1`; a client that offers only the older name
-    `foxglove.websocket.v1` is refused with HTTP 400 (the README says which viewers that is)."""
+    `foxglove.websocket.v1` is refused with HTTP 400 (docs/foxglove.md says which viewers that is)."""
     import foxglove
 
     server = foxglove.start_server(name="probe", host="127.0.0.1", port=0)

@@ -18,6 +18,7 @@ from pathlib import Path
 import pytest
 
 from conftest import ROOT, SCENARIOS
+from test_beyond_paper import GRAZES, grazing_scenario
 from cosim.analysis import back_to_back
 from cosim.campaigns import robustness
 from cosim.errors import ScenarioError
@@ -130,6 +131,13 @@ def test_the_beyond_paper_geometries_give_the_same_bits_in_c(controller, case, f
     scenario = _beyond_paper(controller, obstacle, start, sensing)
     comparison = back_to_back.run(scenario, fmus[2], library)
     assert comparison.equal, _report(comparison, f"{controller}, {case}")
+    assert comparison.modes & {"bypass_left", "bypass_right"}
+
+
+@pytest.mark.parametrize("case", GRAZES)
+def test_a_reference_that_grazes_a_zone_gives_the_same_bits_in_c(case, fmus, library):
+    comparison = back_to_back.run(grazing_scenario(case), fmus[2], library)
+    assert comparison.equal, _report(comparison, case)
     assert comparison.modes & {"bypass_left", "bypass_right"}
 
 

@@ -24,11 +24,11 @@ def test_ci_runs_the_readme_test_command():
     assert test_command[0] in (ROOT / ".ci" / "run").read_text()
 
 
-def test_the_readme_example_scenario_is_valid():
+def test_the_example_scenario_of_the_docs_is_valid():
     from cosim.loop.scenario import parse
 
-    text = (ROOT / "README.md").read_text()
-    example = text.split("### Scenario files", 1)[1].split("```toml", 1)[1].split("```", 1)[0]
-    scenario = parse(example, "README example")
+    text = (ROOT / "docs" / "scenarios.md").read_text()
+    example = text.split("## Scenario files", 1)[1].split("```toml", 1)[1].split("```", 1)[0]
+    scenario = parse(example, "docs/scenarios.md example")
     assert scenario.name == "my_case" and len(scenario.obstacles) == 2
     assert scenario.start is not None and scenario.controller.kind == "heol"

@@ -109,7 +109,7 @@ def test_fmi2_and_fmi3_give_the_same_values(tmp_path, fmus, heol_log):
 
 def test_heol_tracks_r1_under_noise_within_the_predicted_rms(heol_log):
     """For p = 0 the loop is linear in the flat outputs, so the RMS error that 0.1 m of noise
-    causes follows from the impulse response of the discrete loop (README, "HEOL tracking")."""
+    causes follows from the impulse response of the discrete loop (docs/architecture.md, "HEOL tracking")."""
     from cosim.analysis.metrics import compute
     from heol_noise import predicted_rms_error
 

@@ -11,6 +11,7 @@ ROOT = Path(__file__).parent.parent
 # Top-level folders of the tree: a path that starts with one of them must exist (scenario files
 # and logs named in examples are the user's, not the tree's).
 EXAMPLES = (".toml", ".mcap")
+MADE_UP = ("test_tree.py", "test_docs.py")  # the checks of references, whose examples name nothing
 TOP = ("bench", "controllers", "cosim", "docs", "fmu_plant", "logs", "scenarios", "tests")
 PATH = re.compile(r"(?<![\w/.$<{*-])((?:\.\./)*(?:[A-Za-z_][\w.-]*/)*[A-Za-z_][\w-]*\.(?:md|py|toml|json|c|h|html|png|mcap))\b")
 
@@ -31,11 +32,13 @@ def test_every_named_document_and_project_path_exists():
     names = {f.name for f in files}
     missing = []
     for path in files:
-        if path.suffix not in (".py", ".md", ".toml") or path == Path(__file__):
+        if path.suffix not in (".py", ".md", ".toml") or path.name in MADE_UP:
             continue
         for ref in _references(path):
-            if ref.startswith("../"):
-                missing.append((path.relative_to(ROOT), ref))  # outside the repository
+            if ref.startswith("../"):  # relative to its page: it must stay inside the repository
+                target = (path.parent / ref).resolve()
+                if not target.is_relative_to(ROOT) or not target.exists():
+                    missing.append((path.relative_to(ROOT), ref))
             elif ref.endswith(".md") and "/" not in ref and ref not in names:
                 missing.append((path.relative_to(ROOT), ref))
             elif ref.split("/")[0] in TOP and not ref.endswith(EXAMPLES) and not (ROOT / ref).exists():
@@ -54,7 +57,7 @@ LAYERS = ["errors", "master", "fmi", "log", "native", "ssp", "loop", "export", "
 
 def test_imports_point_down_the_layers():
     """A module of cosim/ imports only from its own layer or the layers below it, so that the
-    architecture reads from the package tree (the README's table)."""
+    architecture reads from the package tree (docs/architecture.md's table)."""
     upward = []
     for path in sorted((ROOT / "cosim").rglob("*.py")):
         top = path.relative_to(ROOT / "cosim").parts[0].removesuffix(".py")

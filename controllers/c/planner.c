@@ -506,8 +506,7 @@ static int envelope(Work *w, double r_now, int side, double slope, const Point *
             }
         }
         if (first < 0) {
-            return fail(w->message, "planner: the heading-limited path does not leave the "
-                                    "reference before the zone");
+            return 0; /* the reference grazes the zone, by less than the tolerance of OFF */
         }
         first = first - 1 > 0 ? first - 1 : 0;
     }

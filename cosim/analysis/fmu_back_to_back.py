@@ -15,12 +15,12 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from cosim.analysis.compare import DEFAULT_ATOL as DEFAULT_TOLERANCE  # on reals, as cosim compare's
 from cosim.fmi.fmu import Fmu
 from cosim.loop.blocks import ControllerChain, plant_parameters
 from cosim.loop.scenario import Scenario
 from cosim.native import settings
 
-DEFAULT_TOLERANCE = 1e-9  # on reals
 OUTPUTS = [name for name, _, _, _ in settings.OUTPUTS]
 REALS = [name for name, kind, _, _ in settings.OUTPUTS if kind == "Real"]
 OTHERS = [name for name in OUTPUTS if name not in REALS]

@@ -12,8 +12,8 @@ controller's u1 and u2 drive), and the scenario is the attached scenario.toml. I
   shows it at t_k) and u1, u2 (the commands it steps with from t_k);
 - /planner is what the controller computed for t_k: x_ref, y_ref, tau, and mode (an integer,
   named by cosim.export.interface.MODES). The controller FMU computes in doStep(t_k) what the
-  scenario's controller computes at t_k, and shows it at t_k+1 (README, "Any SSP system in our
-  master"), so the view takes the controller's row at t_k+1 for t_k: the true position at t_k
+  scenario's controller computes at t_k, and shows it at t_k+1 (docs/toolchains.md, "Any SSP
+  system in our master"), so the view takes the controller's row at t_k+1 for t_k: the true position at t_k
   against the reference computed from the measurement at t_k, as in a scenario log. The last
   row, whose step was not computed, is left out (the view ends one step before the log);
 - the scenario is the attached file (named after the system unless the file gives a name:

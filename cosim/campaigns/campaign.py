@@ -80,32 +80,6 @@ def _set(data, path: list[str], value: float, key: str) -> None:
             raise ScenarioError(f"--vary {key}: {'.'.join(path[:i + 1])} does not exist")
 
 
-def vary_keys() -> list[str]:
-    """The scenario values --vary can draw, as paths: every number of every table (for the
-    controller and the reference, by kind), and an obstacle's (I: its index)."""
-    import typing
-
-    from cosim.loop.scenario import KINDS, Scenario as Whole
-
-    def numbers(cls, prefix: str) -> list[str]:
-        hints = typing.get_type_hints(cls)
-        return [f"{prefix}.{f.name}" for f in dataclasses.fields(cls) if hints[f.name] is float]
-
-    keys = []
-    for f in dataclasses.fields(Whole):
-        if f.name in ("reference", "controller"):
-            for kind, cls in KINDS[f.name].items():
-                keys += [f"{key} ({kind})" for key in numbers(cls, f.name)]
-        elif f.name == "obstacles":
-            keys += ["obstacles.I.center_m.0", "obstacles.I.center_m.1", "obstacles.I.radius_m",
-                     "obstacles.I.vertices_m.V.0", "obstacles.I.vertices_m.V.1"]
-        elif f.name == "start":
-            keys += ["start.x_m", "start.y_m"]
-        elif dataclasses.is_dataclass(f.default):
-            keys += numbers(type(f.default), f.name)
-    return keys
-
-
 def check_varies(base: Scenario, varies: list[Vary]) -> None:
     """Every --vary key names a value of the scenario, and its range holds a valid value at one
     end at least (ScenarioError otherwise). A range that is valid in part is the runs' business:
@@ -352,11 +326,19 @@ def run_local(plan: Plan, indices, workers: int, chunk: int = 1):
 
 
 def _worker_start() -> None:
-    """A worker process ends quietly when the campaign stops it (SIGTERM), whatever handler it
-    inherited from the command line (which turns SIGTERM into an exception, for runs)."""
+    """A worker process ends quietly when the campaign stops it early (SIGTERM: Ctrl-C, a bound
+    reached), whatever handler it inherited from the command line (which turns SIGTERM into an
+    exception, for runs), and leaves nothing behind."""
     import signal
 
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, _end_worker)
+
+
+def _end_worker(signum, frame) -> None:
+    """SIGTERM in a worker: free its FMU instances, remove its private folder, and end now
+    (finalizers do not run in a process that a signal ends)."""
+    release()
+    os._exit(128 + signum)
 
 
 def _stop(pool: ProcessPoolExecutor) -> None:

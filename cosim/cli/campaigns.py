@@ -153,9 +153,8 @@ def command_campaign(args) -> int:
                     if tally.collisions not in needed:
                         needed[tally.collisions] = runs_for_bound(tally.collisions, args.until_bound, cap=args.runs)
                     stop_at = min(args.runs, needed[tally.collisions] + tally.failed)
-                if tally.runs >= stop_at:
-                    if stop_at < args.runs:
-                        ended = f"the bound fell below {args.until_bound:g} after {tally.runs} runs"
+                if tally.runs >= stop_at and stop_at < args.runs:  # (at --runs, the runs end: the workers exit)
+                    ended = f"the bound fell below {args.until_bound:g} after {tally.runs} runs"
                     results.close()
                     break
     except (KeyboardInterrupt, Terminated) as stop:  # the runs done so far keep their rows and summary
@@ -208,7 +207,7 @@ def command_campaign(args) -> int:
 
 
 def add_commands(commands) -> None:
-    from cosim.campaigns.campaign import vary_keys
+    from cosim.loop.scenario import number_paths
 
     campaign = add_command(
         commands, "campaign", "Monte Carlo runs of a scenario over seeds and value ranges",
@@ -222,7 +221,7 @@ def add_commands(commands) -> None:
     campaign.add_argument("--runs", type=int, default=100, metavar="N", help="number of runs (default 100)")
     campaign.add_argument("--vary", action="append", metavar="KEY=LO:HI",
                           help="draw a scenario value uniformly in [LO, HI] (repeatable); KEY is one of: "
-                               + ", ".join(vary_keys()))
+                               + ", ".join(number_paths()))
     campaign.add_argument("--workers", type=int, default=1, metavar="N",
                           help="local worker processes, or Dask workers (default 1)")
     campaign.add_argument("--dask", metavar="ADDRESS", help="run on the Dask scheduler at ADDRESS, or 'local'")

@@ -243,9 +243,9 @@ def add_commands(commands) -> None:
     export = add_command(
         commands, "export", "write a scenario's controller FMUs and its closed loop as an SSP archive",
         "The controller FMUs (FMI 2.0 and 3.0) hold the scenario's sensor, planner and tracker, in C: they need "
-        "only libc and libm in the host, and every setting of the scenario is a parameter (the README's "
-        "\"Using the controllers in another toolchain\"). The SSP archive holds the FMUs of the scenario's FMI "
-        "version with the plant FMU, connected, with the step in libcosim's and OMSimulator's annotations. "
+        "only libc and libm in the host, and every setting of the scenario is a parameter (docs/toolchains.md). "
+        "The SSP archive holds the FMUs of the scenario's FMI version with the plant FMU, connected, with the "
+        "step in libcosim's and OMSimulator's annotations. "
         "--python writes the Python controller FMUs instead (pythonfmu, the `export` extra), which run the "
         "Python classes in a host that carries CPython and numpy.",
         "cosim export heol_nominal --out export/", EXIT_CODES["write"], command_export)
@@ -257,7 +257,7 @@ def add_commands(commands) -> None:
 
 
 def add_b2b(commands) -> None:
-    from cosim.analysis.fmu_back_to_back import DEFAULT_TOLERANCE
+    from cosim.analysis.compare import DEFAULT_ATOL as DEFAULT_TOLERANCE  # fmu_back_to_back's
 
     b2b = add_command(
         commands, "b2b", "run a scenario with the Python controllers and, fed the same positions, the native "

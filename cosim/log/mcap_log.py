@@ -1,6 +1,6 @@
 """The MCAP observer: every input and output of every block at every step, as JSON.
 
-Log contract (README, "Log contract"): one JSON channel per block, topic `/<block>`, one message per step
+Log contract (docs/log-contract.md): one JSON channel per block, topic `/<block>`, one message per step
 with the fields `t` [s] and all of the block's inputs and outputs, a JSON Schema per channel
 that gives each field's unit; log_time = publish_time = k * step in integer nanoseconds;
 metadata records given by the caller (`scenario`, `versions`, `fmu`) and attachments, both

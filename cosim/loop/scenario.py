@@ -306,7 +306,7 @@ def _polygon(polygon: Polygon, where: str) -> Polygon:
 
 
 NAME = re.compile(r"\w[\w .+-]{0,99}")
-# Limits checked before any work or allocation (the README states them).
+# Limits checked before any work or allocation (docs/scenarios.md states them).
 MAX_STEPS = 200_000  # steps of a run: 2000 s at 0.01 s, a log of about 500 MB
 MAX_WINDOW_STEPS = 10_000  # steps of an estimator window, a synchronisation window, a lookahead
 MAX_ITEMS = 1_000  # obstacles of a scenario, vertices of a polygon
@@ -428,3 +428,27 @@ def bundled_scenarios() -> dict[str, Path]:
     except ModuleNotFoundError:
         folder = Path(__file__).resolve().parents[2] / "scenarios"
     return {Path(p.name).stem: Path(str(p)) for p in folder.iterdir() if p.name.endswith(".toml")}
+
+
+def number_paths() -> list[str]:
+    """The scenario's numbers by their path in a scenario file, what a campaign's --vary draws:
+    every number of every table (for the controller and the reference, by kind), and an
+    obstacle's (I: its index)."""
+
+    def numbers(cls, prefix: str) -> list[str]:
+        hints = typing.get_type_hints(cls)
+        return [f"{prefix}.{f.name}" for f in dataclasses.fields(cls) if hints[f.name] is float]
+
+    keys = []
+    for f in dataclasses.fields(Scenario):
+        if f.name in ("reference", "controller"):
+            for kind, cls in KINDS[f.name].items():
+                keys += [f"{key} ({kind})" for key in numbers(cls, f.name)]
+        elif f.name == "obstacles":
+            keys += ["obstacles.I.center_m.0", "obstacles.I.center_m.1", "obstacles.I.radius_m",
+                     "obstacles.I.vertices_m.V.0", "obstacles.I.vertices_m.V.1"]
+        elif f.name == "start":
+            keys += ["start.x_m", "start.y_m"]
+        elif dataclasses.is_dataclass(f.default):
+            keys += numbers(type(f.default), f.name)
+    return keys
