@@ -408,10 +408,13 @@ class Planner:
         ends = np.flatnonzero(~off[after:])
         if not ends.size:
             return None  # no rejoin within the horizon
-        leaves = np.flatnonzero(off[:inside[0] + 1]) if car is None else None
-        if car is None and not leaves.size:
-            return None  # the reference grazes the zone, by less than the tolerance of `off`
-        first = 0 if car is not None else max(int(leaves[0]) - 1, 0)
+        if car is not None:
+            first = 0
+        else:
+            leaves = np.flatnonzero(off[:inside[0] + 1])
+            if not leaves.size:
+                return None  # the reference grazes the zone, by less than the tolerance of `off`
+            first = max(int(leaves[0]) - 1, 0)
         last = after + int(ends[0])
         path = collinear_free([(float(x[k]), float(sign * envelope[k])) for k in range(first, last + 1)])
         return path, side, float(times[first]), float(times[last]), car is not None

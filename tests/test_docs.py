@@ -1,10 +1,10 @@
 """The README and the pages of docs/: their length, their links, their examples and their sample
 outputs, which are the commands' real outputs.
 
-A sample output is a fenced block after `<!-- out: COMMAND -->` and before `<!-- /out -->`;
-the commands of a page run in order, in one fresh folder that has the repository's golden logs,
-as a user who has just activated the environment would type them. What changes from run to run
-(wall times) is masked on both sides. `python tests/test_docs.py` rewrites the blocks from the
+A sample output of the README is a fenced block after `<!-- out: COMMAND -->` and before
+`<!-- /out -->`; the commands run in order, in one fresh folder that has the repository's
+golden logs, as a user who has just activated the environment would type them. What changes
+from run to run (wall times) is masked on both sides. `python tests/test_docs.py` rewrites the blocks from the
 commands' output, after a change that alters them on purpose.
 """
 
@@ -28,7 +28,7 @@ def _links(page: Path) -> list[str]:
     return [target for target in LINK.findall(page.read_text()) if not re.match(r"[a-z]+:", target)]
 
 
-def _masked(command: str, output: str) -> str:
+def _masked(output: str) -> str:
     """The output without its wall times: the run table's controller timing, a campaign's
     seconds and runs per second."""
     lines = output.splitlines()
@@ -78,15 +78,15 @@ def test_the_readme_sample_outputs_are_the_commands_real_output(tmp_path):
     folder = _workspace(tmp_path)
     for sample in samples:
         command, shown = sample["command"], sample["output"]
-        assert _masked(command, _run(command, folder)) == _masked(command, shown), command
+        assert _masked(_run(command, folder)) == _masked(shown), command
 
 
 def test_the_wall_times_alone_are_masked():
     table = "scenario  ctrl [us/step]\nheol_nominal  ok  0.027  6.6\n"
-    assert _masked("", table) == "scenario  ctrl [us/step]\nheol_nominal  ok  0.027 TIME"
-    assert _masked("", table.replace("  6.6", " 16.6")) == _masked("", table)
+    assert _masked(table) == "scenario  ctrl [us/step]\nheol_nominal  ok  0.027 TIME"
+    assert _masked(table.replace("  6.6", " 16.6")) == _masked(table)
     line = "x: 1000 runs in 1.7 s (575 runs/s), native engine, 2 local workers"
-    assert _masked("", line) == "x: 1000 runs in TIME s (TIME runs/s), native engine, 2 local workers"
+    assert _masked(line) == "x: 1000 runs in TIME s (TIME runs/s), native engine, 2 local workers"
 
 
 def _python_examples(page: Path) -> list[str]:

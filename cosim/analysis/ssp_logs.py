@@ -13,9 +13,10 @@ controller's u1 and u2 drive), and the scenario is the attached scenario.toml. I
 - /planner is what the controller computed for t_k: x_ref, y_ref, tau, and mode (an integer,
   named by cosim.export.interface.MODES). The controller FMU computes in doStep(t_k) what the
   scenario's controller computes at t_k, and shows it at t_k+1 (docs/toolchains.md, "Any SSP
-  system in our master"), so the view takes the controller's row at t_k+1 for t_k: the true position at t_k
-  against the reference computed from the measurement at t_k, as in a scenario log. The last
-  row, whose step was not computed, is left out (the view ends one step before the log);
+  system in our master"), so the view takes the controller's row at t_k+1 for t_k: the true
+  position at t_k against the reference computed from the measurement at t_k, as in a scenario
+  log. The last row, whose step was not computed, is left out (the view ends one step before
+  the log);
 - the scenario is the attached file (named after the system unless the file gives a name:
   `cosim export` names the system after its scenario) with the controller's settings set to the
   parameter values the SSD gave that component (as the controller FMU applies them), and the
