@@ -1,6 +1,6 @@
 """The JSON-schema parser of a Foxglove-family viewer, run on schema records: the function
 `parseJsonSchema` that Foxglove Studio 1.48's open-source bundle (npm @foxglove/studio-base
-1.48.0, installed in tests/viewer/node_modules by .ci/run) uses to turn a channel's JSON Schema
+1.48.0, installed in tests/viewer/node_modules on first use) uses to turn a channel's JSON Schema
 into the message definitions its panels read. Lichtblick's parser is the same function.
 
 The bundle inlines it into a webpack chunk, so it is cut out of the chunk's text (from
@@ -16,6 +16,7 @@ import shutil
 import subprocess
 
 from conftest import ROOT
+from viewer.packages import install
 
 STUDIO = ROOT / "tests" / "viewer" / "node_modules" / "@foxglove" / "studio-base"
 START = "function parseJsonSchema("
@@ -47,8 +48,8 @@ process.stdout.write(JSON.stringify(results));
 
 def parser_chunk():
     """The bundle's file that holds parseJsonSchema (its smallest one that does)."""
-    assert STUDIO.is_dir(), (f"{STUDIO} is missing: install the viewer's npm packages "
-                             "(npm ci --prefix tests/viewer, as .ci/run does)")
+    problem = install()  # (the viewer's npm packages, installed on first use)
+    assert problem is None, problem
     chunks = sorted((STUDIO / "assets").glob("*.js"), key=lambda p: p.stat().st_size)
     for chunk in chunks:
         if START in chunk.read_text(errors="replace"):

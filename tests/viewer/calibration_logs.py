@@ -31,6 +31,8 @@ from mcap.records import Attachment, Channel, Chunk, Header, Message, Metadata, 
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
+from .packages import install
+
 HERE = Path(__file__).parent
 SCHEMAS_JS = HERE / "node_modules" / "@foxglove" / "schemas" / "jsonschema.js"
 FORMS = ("published", "stub")
@@ -41,8 +43,8 @@ def published_schemas() -> dict[str, dict]:
     """Foxglove's published JSON Schemas by schema name ("foxglove.SceneUpdate": {...})."""
     node = shutil.which("node")
     assert node, "the calibration logs need Node.js: apt-get install nodejs npm"
-    assert SCHEMAS_JS.is_file(), (f"{SCHEMAS_JS} is missing: install the viewer's npm packages: "
-                                  f"cd {HERE} && npm ci --no-audit --no-fund")
+    problem = install()  # (the viewer's npm packages, installed on first use)
+    assert problem is None, problem
     script = f"const s = require({json.dumps(str(SCHEMAS_JS))}); console.log(JSON.stringify(s));"
     dumped = subprocess.run([node, "-e", script], capture_output=True, text=True, check=True).stdout
     return {f"foxglove.{name}": schema for name, schema in json.loads(dumped).items()}

@@ -80,15 +80,11 @@ from typing import Iterator
 from urllib.parse import quote, urlencode
 
 from .http_files import FileServer, serving
+from .packages import install
 from .pixels import colored_share
 
 HERE = Path(__file__).parent
 CHROMIUM = Path("/usr/bin/chromium")
-PACKAGES = HERE / "node_modules"
-NEEDED_FILES = [PACKAGES / "@foxglove" / "studio-base" / "assets" / "index.js",
-                PACKAGES / "react" / "umd" / "react.production.min.js",
-                PACKAGES / "react-dom" / "umd" / "react-dom.production.min.js",
-                PACKAGES / "@foxglove" / "schemas" / "jsonschema.js"]
 FLAGS = ["--no-sandbox",
          "--use-gl=angle", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
          "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-first-run",
@@ -112,10 +108,10 @@ def missing() -> list[str]:
                      "never `playwright install`, the tests use Debian's Chromium)")
     if not shutil.which("node"):
         lines.append("Node.js and npm: apt-get install -y nodejs npm")
-    absent = [str(path.relative_to(HERE)) for path in NEEDED_FILES if not path.is_file()]
-    if absent:
-        lines.append(f"the viewer's npm packages ({', '.join(absent)} missing): "
-                     f"cd {HERE} && npm ci --no-audit --no-fund")
+    if shutil.which("node"):
+        packages = install()  # (installed on first use)
+        if packages is not None:
+            lines.append(packages)
     return lines
 
 
