@@ -20,7 +20,9 @@ from cosim.ssp.ssd import PARAMETER_SET
 
 
 @pytest.mark.parametrize("name, fmi_version", [("mfpc_perturbed", 3), ("heol_nominal", 2)])
-def test_ecos_runs_the_exported_ssp_like_our_jacobi_schedule(exported, scenario_logs, name, fmi_version):
+def test_ecos_runs_the_exported_ssp_like_our_jacobi_schedule(exported, scenario_logs, name, fmi_version, tmp_path,
+                                                            monkeypatch):
+    monkeypatch.setenv("TMPDIR", str(tmp_path))  # Ecos unpacks the archive there, and leaves it
     ssp = exported(name, fmi_version) / f"{name}.ssp"
     with zipfile.ZipFile(ssp) as archive:  # the native controller FMU: C, no Python
         controller = zipfile.ZipFile(io.BytesIO(archive.read(f"resources/{name}_controller_fmi{fmi_version}.fmu")))

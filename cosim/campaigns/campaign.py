@@ -17,6 +17,7 @@ import json
 import math
 import os
 import shutil
+import signal
 import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -138,13 +139,27 @@ _files: dict[str, Path] = {}  # FMUs received as bytes, written once per process
 _folder: list[tuple[int, Path]] = []  # (process id, its private temporary folder), made on first use
 
 
+class _SigtermHeld:
+    """SIGTERM held back while a process makes or removes what it leaves behind: a worker
+    stopped at that moment (the pool ends its processes as they exit) would otherwise end
+    between the folder's creation and its record, or in the middle of its removal. A SIGTERM
+    that came meanwhile is delivered when the block ends."""
+
+    def __enter__(self):
+        self.before = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
+
+    def __exit__(self, *exc):
+        signal.pthread_sigmask(signal.SIG_SETMASK, self.before)
+
+
 def _private_folder() -> Path:
     """A folder only this user can read (mkdtemp), removed when the process ends: the FMUs
     received as bytes and the instances' extracted FMUs live in it."""
     if not _folder or _folder[0][0] != os.getpid():  # a forked worker makes its own
         from multiprocessing import util
 
-        _folder[:] = [(os.getpid(), Path(tempfile.mkdtemp(prefix="dubins-campaign-")))]
+        with _SigtermHeld():
+            _folder[:] = [(os.getpid(), Path(tempfile.mkdtemp(prefix="dubins-campaign-")))]
         _instances.clear()
         _files.clear()
         # multiprocessing runs its finalizers when a worker process ends (atexit does not run there)
@@ -156,12 +171,13 @@ def release() -> None:
     """Free this process's FMU instances and remove its private folder: what a process that
     ran campaign runs leaves behind (the campaign's own process calls it at the end, worker
     processes when they end)."""
-    for instance in _instances.values():
-        instance.free()
-    _instances.clear()
-    _files.clear()
-    if _folder and _folder[0][0] == os.getpid():
-        shutil.rmtree(_folder.pop()[1], ignore_errors=True)
+    with _SigtermHeld():
+        for instance in _instances.values():
+            instance.free()
+        _instances.clear()
+        _files.clear()
+        if _folder and _folder[0][0] == os.getpid():
+            shutil.rmtree(_folder.pop()[1], ignore_errors=True)
 
 
 def _fmu_file(fmu) -> Path:
@@ -329,8 +345,6 @@ def _worker_start() -> None:
     """A worker process ends quietly when the campaign stops it early (SIGTERM: Ctrl-C, a bound
     reached), whatever handler it inherited from the command line (which turns SIGTERM into an
     exception, for runs), and leaves nothing behind."""
-    import signal
-
     signal.signal(signal.SIGTERM, _end_worker)
 
 
