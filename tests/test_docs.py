@@ -4,8 +4,8 @@ outputs, which are the commands' real outputs.
 A sample output of the README is a fenced block after `<!-- out: COMMAND -->` and before
 `<!-- /out -->`; the commands run in order, in one fresh folder that has the repository's
 golden logs, as a user who has just activated the environment would type them. What changes
-from run to run (wall times) is masked on both sides. `python tests/test_docs.py` rewrites the blocks from the
-commands' output, after a change that alters them on purpose.
+from run to run (wall times) is masked on both sides. `python tests/test_docs.py` rewrites the
+blocks from the commands' output, after a change that alters them on purpose.
 """
 
 from __future__ import annotations

@@ -108,10 +108,8 @@ def missing() -> list[str]:
                      "never `playwright install`, the tests use Debian's Chromium)")
     if not shutil.which("node"):
         lines.append("Node.js and npm: apt-get install -y nodejs npm")
-    if shutil.which("node"):
-        packages = install()  # (installed on first use)
-        if packages is not None:
-            lines.append(packages)
+    elif (packages := install()) is not None:  # (installed on first use)
+        lines.append(packages)
     return lines
 
 
