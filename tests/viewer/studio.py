@@ -92,6 +92,7 @@ FLAGS = ["--no-sandbox",
 VIEWPORT = {"width": 1600, "height": 1000}
 LAYOUT_ID = "cosim"
 TIMEOUT_S = 90.0  # for the app to open a log and draw it
+RETYPE_S = 10.0  # for the time display to show a time typed in it
 STILL_S = 1.5  # the page must draw the same pixels this long to count as done
 POLL_S = 0.25
 
@@ -335,14 +336,24 @@ class Studio:
 
     def seek(self, t_s: float, timeout_s: float = 30.0) -> None:
         """Seek as a user does with the time display: click it (the app pauses), type the time
-        in seconds, Enter; then check that it shows that time and wait until the page is still."""
+        in seconds, Enter; then check that it shows that time and wait until the page is still.
+        As a user would, type it again when the display does not show it after RETYPE_S: once, on
+        the stub-schema log (whose messages the app keeps refusing), it never showed the start
+        time within the open's deadline."""
         deadline = time.monotonic() + timeout_s
         field = self.page.locator('[data-testid="PlaybackTime-text"] input')
-        field.click()
-        field.fill(f"{t_s:.9f}")
-        field.press("Enter")
-        field.blur()
-        self._poll(lambda: abs(self.current_time() - t_s) < 1e-6, deadline, f"the time display to show {t_s} s")
+        while True:
+            field.click()
+            field.fill(f"{t_s:.9f}")
+            field.press("Enter")
+            field.blur()
+            try:
+                self._poll(lambda: abs(self.current_time() - t_s) < 1e-6, min(deadline, time.monotonic() + RETYPE_S),
+                           f"the time display to show {t_s} s")
+                break
+            except TimeoutError:
+                if time.monotonic() > deadline:
+                    raise
         self.wait_still(deadline)
 
     def _time_text(self) -> str | None:
